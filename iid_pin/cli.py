@@ -15,7 +15,8 @@ def _print_summary(result, out_path, out=None) -> None:
     print(f"status                {result.status} ({'converged' if result.converged else 'NOT converged'})", file=out)
     print(f"objective             {result.objective:+.6f}", file=out)
     labels = [("push_off_time", "push-off time"), ("takeoff_com_height", "take-off COM height"),
-              ("takeoff_com_vertical_velocity", "take-off COM vz"), ("jump_height", "jump height"),
+              ("takeoff_com_vertical_velocity", "take-off COM vz"), ("apex_com_height", "apex COM height"),
+              ("jump_height", "jump height"),
               ("peak_vertical_grf", "peak vertical GRF")]
     for key, label in labels:
         if key in s:

@@ -66,23 +66,28 @@ def monotonic(ctx: NodeContext, params: dict) -> list:
     return blocks
 
 
-def muscle_force_rate(ctx: NodeContext, params: dict) -> list:
-    """Muscle force cannot rise or fall faster than activation allows: between consecutive points
-    −Δt/τ_deact ≤ Δ(f_i/F_i) ≤ Δt/τ_act (first-order activation dynamics, time constants in s).
+def activation_dynamics(ctx: NodeContext, params: dict) -> list:
+    """First-order activation dynamics in bound form: with activation a_i = f_i / N_i(q, v),
+    −a/τ_deact ≤ da/dt ≤ (1 − a)/τ_act between consecutive points (trapezoidal in a, time constants in s).
 
-    Without it the strength bound lets forces jump, and every transcription rewards huge accelerations
-    at its end points (the take-off) that no muscle could produce in time."""
+    This is exactly the set of activation histories that da/dt = (e − a)/τ(e, a) reaches with some
+    excitation 0 ≤ e ≤ 1 (τ = τ_act when e > a, τ_deact otherwise), so no excitation variables are needed.
+    Without it the strength bound lets forces switch at once: the optimum is near bang-bang, finer meshes
+    keep finding sharper switches, and at take-off the floor force can vanish within one interval."""
     t_act, t_deact = params["activation_time"], params["deactivation_time"]
-    if not (t_act > 0 and t_deact > 0):
-        raise KeyError("activation_time and deactivation_time must be > 0")
-    ratio = ctx.muscle_force / ctx.muscle_max_force[:, None]
-    step = ratio[:, 1:] - ratio[:, :-1]
-    n = ratio.shape[0]
+    if not (isinstance(t_act, (int, float)) and isinstance(t_deact, (int, float)) and t_act > 0 and t_deact > 0):
+        raise KeyError("activation_time and deactivation_time must be numbers > 0 (s)")
+    n = ctx.muscle_force.shape[0]
+    if n == 0:
+        return []
+    activation = ctx.muscle_activation
+    step = activation[:, 1:] - activation[:, :-1]
+    mean = 0.5 * (activation[:, 1:] + activation[:, :-1])
     dt = ca.repmat(ca.DM(np.diff(ctx.tau)).T, n, 1) * ctx.T
-    labels = [f"force rate {i} @ t={tau:.3f}T" for tau in ctx.tau[1:] for i in range(n)]
+    labels = [f"activation {name} @ t={tau:.3f}T" for tau in ctx.tau[1:] for name in ctx.muscle_names]
     return [
-        ConstraintBlock.between("force rise rate", step * t_act - dt, labels, -np.inf, 0.0),
-        ConstraintBlock.between("force fall rate", -step * t_deact - dt, labels, -np.inf, 0.0),
+        ConstraintBlock.between("activation rise", step * t_act - dt * (1.0 - mean), labels, -np.inf, 0.0),
+        ConstraintBlock.between("activation fall", -step * t_deact - dt * mean, labels, -np.inf, 0.0),
     ]
 
 
@@ -98,7 +103,8 @@ CONSTRAINTS = {
     "static_start": Term(static_start, {}, static_start.__doc__),
     "no_countermovement": Term(no_countermovement, {}, no_countermovement.__doc__),
     "monotonic": Term(monotonic, {"increasing": [], "decreasing": []}, monotonic.__doc__),
-    "muscle_force_rate": Term(muscle_force_rate, {"activation_time": 0.015, "deactivation_time": 0.060},
-                              muscle_force_rate.__doc__),
+    # time constants: De Groote et al. 2016 (Ann Biomed Eng 44:2922), OpenSim DeGrooteFregly2016Muscle defaults
+    "activation_dynamics": Term(activation_dynamics, {"activation_time": 0.015, "deactivation_time": 0.060},
+                                activation_dynamics.__doc__),
     "final_rest": Term(final_rest, {}, final_rest.__doc__),
 }

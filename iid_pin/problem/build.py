@@ -302,6 +302,8 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
 
     ctx = NodeContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, free_index=free,
                       muscle_force=F_muscle, muscle_max_force=max_force,
+                      muscle_activation=physics[6],
+                      muscle_names=[m.name for m in muscles],
                       com=com, com_velocity=com_vel, contacts=contacts, body_weight=body_weight,
                       gravity=g, joint_names=names, transcription=traj.name,
                       node_index=list(range(0, K, 2)) if traj.name == "hermite_simpson" else list(range(K)))

@@ -32,6 +32,8 @@ class NodeContext:
     free_index: list                # rows of q that are decision variables
     muscle_force: ca.MX             # (nm, K) N
     muscle_max_force: np.ndarray    # (nm,) N, max isometric force
+    muscle_activation: ca.MX        # (nm, K) f_i / N_i(q, v) (f_i / F_i where strength is constant)
+    muscle_names: list
     com: ca.MX                      # (3, K) m
     com_velocity: ca.MX             # (3, K) m/s
     contacts: dict                  # name -> ContactPoints

@@ -81,7 +81,7 @@ def build_point_function(fns: ModelFunctions, muscles, contacts, body_weight: fl
     Inputs: q, v, a, f_norm (f_i/F_i), contact (per contact [F_x, F_z] / BW and M_y / (BW·m)),
     tau_reserve (N m). Outputs: the inverse-dynamics residual / (BW·1 m), the strength margin
     (f_i − N_i)/F_i, friction and centre-of-pressure margins (≤ 0 when satisfied), COM position and
-    velocity. ``contacts`` is a list of ContactPoints-like objects (name, heel/toe offsets, friction).
+    velocity, and the activation f_i/N_i. ``contacts`` is a list of ContactPoints-like objects (name, heel/toe offsets, friction).
     """
     q, v, a = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv)
     nm, nc = len(muscles), len(contacts)
@@ -102,9 +102,12 @@ def build_point_function(fns: ModelFunctions, muscles, contacts, body_weight: fl
         # COP offset d = -M_y/F_z must lie in [heel, toe]: written without dividing by F_z.
         cop += [c.heel_offset * fz + my, -my - c.toe_offset * fz]
     if nm and strength_model != "constant":
-        margin = (force - fns.muscle_strength(lengths, lengthening)) / max_force
+        n_max = fns.muscle_strength(lengths, lengthening)
+        margin = (force - n_max) / max_force
+        activation = force / n_max
     else:
         margin = ca.SX(0, 1)
+        activation = f_norm
     com, com_vel = fns.com(q, v)
     outputs = {
         "inverse_dynamics": residual / body_weight,
@@ -112,6 +115,7 @@ def build_point_function(fns: ModelFunctions, muscles, contacts, body_weight: fl
         "friction": ca.vertcat(*friction) / body_weight if nc else ca.SX(0, 1),
         "cop": ca.vertcat(*cop) / body_weight if nc else ca.SX(0, 1),
         "com": com, "com_velocity": com_vel,
+        "activation": activation,
     }
     point_options = {"cse": True, **(point_options or {})}
     return ca.Function("point_physics", [q, v, a, f_norm, w, tau_res], list(outputs.values()),
