@@ -124,12 +124,16 @@ def test_transcriptions_agree_on_the_optimum(svj, other_transcriptions):
         assert other.objective == pytest.approx(reference.objective, rel=0.01), method
 
 
-@pytest.mark.xfail(reason="the criterion is nearly flat in the push-off time (a slower trunk rise costs almost "
-                          "no height): at N=50 trapezoidal lands at 0.357 s, Hermite-Simpson 0.308 s", strict=False)
-def test_transcriptions_agree_on_push_off_time(svj, other_transcriptions):
+@pytest.mark.parametrize("method", [
+    "trapezoidal",
+    pytest.param("bspline", marks=pytest.mark.xfail(
+        reason="20 cubic B-spline control points cannot represent the force step at take-off: N=50 push-off "
+               "0.358 s against Hermite-Simpson's 0.331 s (8 %); objectives agree to 0.8 %", strict=False)),
+])
+def test_transcriptions_agree_on_push_off_time(svj, other_transcriptions, method):
     reference, _ = svj
-    for method, other in other_transcriptions.items():
-        assert other.summary["push_off_time"] == pytest.approx(reference.summary["push_off_time"], rel=0.05)
+    other = other_transcriptions[method]
+    assert other.summary["push_off_time"] == pytest.approx(reference.summary["push_off_time"], rel=0.05)
 
 
 def test_cli_writes_result_and_summary(tmp_path, capsys):

@@ -15,21 +15,15 @@ from iid_pin.problem.context import ConstraintBlock, NodeContext
 def takeoff(ctx: NodeContext, params: dict) -> list:
     """Leave the ground at the final time: the contact's normal force reaches zero, COM rising.
 
-    With collocation the acceleration is also held constant over the last interval. Muscle forces may
-    change at once, so at the take-off instant inverse dynamics admits huge accelerations (the body is
-    unloaded but the foot still held); a take-off instant has no effect on the motion, yet collocation
-    would integrate it over half an interval and buy take-off velocity that no muscle delivers."""
+    Muscle forces may change at once, so at the take-off instant inverse dynamics admits huge
+    accelerations (the body is unloaded but the foot still held). That instant has no effect on the
+    motion: with collocation the transcription integrates the last interval with the acceleration of the
+    point before T (see collocation.py), and the final acceleration enters inverse dynamics at T only."""
     contact = ctx.contact(params.get("contact"))
     blocks = [
         ConstraintBlock.equal("takeoff normal force", contact.force[2, -1], [f"{contact.name} Fz(T)"]),
         ConstraintBlock.between("takeoff COM rising", ctx.com_velocity[2, -1], ["COM vz(T)"], 0.0, np.inf),
     ]
-    if ctx.transcription != "bspline" and len(ctx.node_index) > 1:
-        last, before = ctx.node_index[-1], ctx.node_index[-2]
-        free = ctx.free_index
-        blocks.append(ConstraintBlock.equal(
-            "takeoff acceleration", ctx.a[free, last] - ctx.a[free, before],
-            [f"a(T) - a(T-h) {ctx.joint_names[i]}" for i in free]))
     return blocks
 
 

@@ -251,7 +251,8 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
     T = ca.MX.sym("T")
     make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
     if make is not None:
-        traj = make(spec.intervals, bounds, T, duration_guess)
+        traj = make(spec.intervals, bounds, T, duration_guess,
+                    takeoff=any(t.term == "takeoff" for t in spec.constraints))
     else:
         traj = bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order)
     K = traj.n_points
@@ -334,7 +335,8 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
     ubg = np.concatenate([b.upper for b in blocks])
     g_labels = [label for b in blocks for label in b.labels]
     assert len(g_labels) == g_lifted.shape[0], "constraint labels out of step with rows"
-    objective, g_expr, y_value, derivatives = lifted_derivatives(x, objective, g_lifted, y_sym, Z, stacked)
+    label = f"{spec.urdf.stem}_points" if spec.solver.get("compile") else None
+    objective, g_expr, y_value, derivatives = lifted_derivatives(x, objective, g_lifted, y_sym, Z, stacked, label)
 
     def at_solution(expr):
         return ca.substitute([expr], [y_sym], [y_value])[0]

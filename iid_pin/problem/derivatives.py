@@ -14,17 +14,21 @@ the points, and combined with the (cheap) derivatives of everything else by the 
 
 import casadi as ca
 
+from iid_pin.problem.native import compiled
+
 
 def _blockdiag(stacked: ca.MX, width: int) -> ca.MX:
     """(rows, width·K) side-by-side blocks -> block-diagonal (rows·K, width·K)."""
     return ca.diagcat(*ca.horzsplit(stacked, width))
 
 
-def lifted_derivatives(x: ca.MX, f: ca.MX, g: ca.MX, y_sym: ca.MX, z: ca.MX, point: ca.Function) -> tuple:
+def lifted_derivatives(x: ca.MX, f: ca.MX, g: ca.MX, y_sym: ca.MX, z: ca.MX, point: ca.Function,
+                       compile_label: str | None = None) -> tuple:
     """Substituted (f, g) in x alone, and nlpsol options {'grad_f', 'jac_g', 'hess_lag'}.
 
     ``f`` and ``g`` are written in x and the symbols ``y_sym`` (ny, K) standing for ``point`` (z -> y)
-    evaluated at the columns of ``z`` (nz, K), an expression of x.
+    evaluated at the columns of ``z`` (nz, K), an expression of x. With ``compile_label`` the point
+    function, its Jacobian and Hessian run as compiled C (native.py) when a compiler is available.
     """
     nz, K = z.shape
     ny = y_sym.shape[0]
@@ -34,6 +38,9 @@ def lifted_derivatives(x: ca.MX, f: ca.MX, g: ca.MX, y_sym: ca.MX, z: ca.MX, poi
     point_jac = ca.Function("point_jacobian", [zs], [ca.jacobian(ys, zs)], ["z"], ["jac"])
     point_hess = ca.Function("point_hessian", [zs, mus], [ca.hessian(ca.dot(mus, ys), zs)[0]],
                              ["z", "mu"], ["hess"])
+    if compile_label:
+        point, point_jac, point_hess = compiled([point, point_jac, point_hess], compile_label) or (
+            point, point_jac, point_hess)
 
     y = point.map(K, "thread", 2)(z)
     yv = ca.vec(y_sym)

@@ -184,6 +184,8 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
         "tol": sol.number("tol", 1e-8, low=1e-14, high=1.0),
         "print_every": sol.number("print_every", 10, low=1, integer=True),
         "linear_solver": sol.string("linear_solver", "mumps", choices=("mumps", "spral", "ma27", "ma57")),
+        # compile the per-point functions to C (cached on disk; see iid_pin/problem/native.py)
+        "compile": sol.boolean("compile", True),
     }
     sol.finish()
     root.finish()

@@ -23,15 +23,20 @@ def _point_variables(prefix: str, n: int, K: int, bounds: JointBounds, tau: np.n
     return q, v, a, w, lower, upper, guess
 
 
-def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float) -> Trajectory:
-    """Trapezoidal collocation on ``n_intervals`` equal intervals (N+1 constraint points)."""
+def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
+                takeoff: bool = False) -> Trajectory:
+    """Trapezoidal collocation on ``n_intervals`` equal intervals (N+1 constraint points).
+
+    With ``takeoff`` the final point's acceleration is the take-off instant's: it enters inverse dynamics
+    at T only, and the last interval is integrated with the acceleration of the point before it."""
     N = n_intervals
     n = len(bounds.names)
     tau = np.linspace(0.0, 1.0, N + 1)
     q, v, a, w, lower, upper, guess = _point_variables("", n, N + 1, bounds, tau, duration_guess)
     h = T / N
+    a_kin = ca.horzcat(a[:, :-1], a[:, -2]) if takeoff else a
     dq = q[:, 1:] - q[:, :-1] - h / 2 * (v[:, 1:] + v[:, :-1])
-    dv = v[:, 1:] - v[:, :-1] - h / 2 * (a[:, 1:] + a[:, :-1])
+    dv = v[:, 1:] - v[:, :-1] - h / 2 * (a_kin[:, 1:] + a_kin[:, :-1])
     weights = np.full(N + 1, 1.0 / N)
     weights[[0, -1]] *= 0.5
     return Trajectory("trapezoidal", tau, w, lower, upper, guess, q, v, a,
@@ -39,7 +44,8 @@ def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess:
                       ["defect q", "defect v"])
 
 
-def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float) -> Trajectory:
+def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
+                    takeoff: bool = False) -> Trajectory:
     """Separated Hermite–Simpson collocation: nodes and interval midpoints are constraint points (2N+1).
 
     q and v are variables at nodes and midpoints; the acceleration (the control) is a variable at the
@@ -64,14 +70,17 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
     spread[np.arange(N + 1), np.arange(0, 2 * N + 1, 2)] = 1.0
     spread[np.arange(N), np.arange(1, 2 * N, 2)] = 0.5
     spread[np.arange(1, N + 1), np.arange(1, 2 * N, 2)] = 0.5
+    if takeoff:
+        spread[N, 2 * N - 1], spread[N - 1, 2 * N - 1] = 0.0, 1.0
     a = ca.mtimes(a_nodes, ca.sparsify(ca.DM(spread)))
+    a_kin = ca.horzcat(a[:, :-1], a_nodes[:, -2]) if takeoff else a
     h = T / N
     k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
     # Hermite interpolation of q and v at the midpoints, then Simpson quadrature across each interval.
     q_mid = q[:, m] - (q[:, k] + q[:, k1]) / 2 - h / 8 * (v[:, k] - v[:, k1])
-    v_mid = v[:, m] - (v[:, k] + v[:, k1]) / 2 - h / 8 * (a[:, k] - a[:, k1])
+    v_mid = v[:, m] - (v[:, k] + v[:, k1]) / 2 - h / 8 * (a_kin[:, k] - a_kin[:, k1])
     q_simpson = q[:, k1] - q[:, k] - h / 6 * (v[:, k] + 4 * v[:, m] + v[:, k1])
-    v_simpson = v[:, k1] - v[:, k] - h / 6 * (a[:, k] + 4 * a[:, m] + a[:, k1])
+    v_simpson = v[:, k1] - v[:, k] - h / 6 * (a_kin[:, k] + 4 * a_kin[:, m] + a_kin[:, k1])
     weights = np.zeros(2 * N + 1)
     weights[0:-1:2] += 1.0 / (6 * N)
     weights[2::2] += 1.0 / (6 * N)
