@@ -124,12 +124,7 @@ def test_transcriptions_agree_on_the_optimum(svj, other_transcriptions):
         assert other.objective == pytest.approx(reference.objective, rel=0.01), method
 
 
-@pytest.mark.parametrize("method", [
-    "trapezoidal",
-    pytest.param("bspline", marks=pytest.mark.xfail(
-        reason="20 cubic B-spline control points cannot represent the force step at take-off: N=50 push-off "
-               "0.358 s against Hermite-Simpson's 0.331 s (8 %); objectives agree to 0.8 %", strict=False)),
-])
+@pytest.mark.parametrize("method", ["trapezoidal", "bspline"])
 def test_transcriptions_agree_on_push_off_time(svj, other_transcriptions, method):
     reference, _ = svj
     other = other_transcriptions[method]
