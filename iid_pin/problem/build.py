@@ -306,8 +306,7 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
                       muscle_activation=physics[6],
                       muscle_names=[m.name for m in muscles],
                       com=com, com_velocity=com_vel, contacts=contacts, body_weight=body_weight,
-                      gravity=g, joint_names=names, transcription=traj.name,
-                      node_index=list(range(0, K, 2)) if traj.name == "hermite_simpson" else list(range(K)))
+                      gravity=g, joint_names=names)
     for term in spec.constraints:
         try:
             blocks.extend(CONSTRAINTS[term.term].function(ctx, term.params))

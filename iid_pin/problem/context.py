@@ -1,6 +1,6 @@
 """The symbolic quantities of one NLP that objective and constraint terms are written in."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -40,8 +40,6 @@ class NodeContext:
     body_weight: float              # N
     gravity: float                  # m/s², magnitude
     joint_names: list
-    transcription: str = ""
-    node_index: list = field(default_factory=list)   # which points are mesh nodes (HS: every other one)
 
     def integral(self, per_point: ca.MX) -> ca.MX:
         """∫_0^T g dt for a (1, K) row of point values."""
