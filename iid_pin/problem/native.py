@@ -3,7 +3,7 @@
 The point physics, its Jacobian and its Hessian depend on the model and the contact/strength setup, not on
 the mesh, the transcription or the objective, so one compiled library serves every solve of a model.
 CasADi's SX virtual machine evaluates them ~20x slower than gcc -O1 code; compiling takes ~20-30 s.
-The cache key is the SHA-256 of the generated C source, the compiler flags and the CasADi version.
+The cache key is the SHA-256 of the serialized Functions, the compiler flags and the CasADi version.
 """
 
 import hashlib
@@ -39,17 +39,18 @@ def compiled(functions: list, label: str, log=None) -> list | None:
     cc = compiler()
     if cc is None:
         return None
-    gen = ca.CodeGenerator(f"{label}.c")
-    for fn in functions:
-        gen.add(fn)
-    # CasADi finds jac_<name> in the library, so the first Function (the one inside the NLP's f and g,
-    # which nlpsol differentiates once at set-up) has derivatives as an external
-    gen.add(functions[0].jacobian())
-    source = gen.dump()
-    key = hashlib.sha256("\n".join([source, " ".join(FLAGS), ca.__version__]).encode()).hexdigest()[:20]
+    # serializing is 3x cheaper than generating the C source, which is only needed on a cache miss
+    key_text = "\n".join([*(fn.serialize() for fn in functions), " ".join(FLAGS), ca.__version__])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:20]
     library = cache_dir() / f"{label}_{key}.so"
     if not library.exists():
-        if not _build(cc, source, library, label, log or sys.stderr):
+        gen = ca.CodeGenerator(f"{label}.c")
+        for fn in functions:
+            gen.add(fn)
+        # CasADi finds jac_<name> in the library, so the first Function (the one inside the NLP's f and g,
+        # which nlpsol differentiates once at set-up) has derivatives as an external
+        gen.add(functions[0].jacobian())
+        if not _build(cc, gen.dump(), library, label, log or sys.stderr):
             return None
     return [ca.external(fn.name(), str(library)) for fn in functions]
 
