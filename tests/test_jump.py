@@ -113,21 +113,30 @@ def test_regularization_is_a_small_share(svj):
 
 @pytest.fixture(scope="module")
 def other_transcriptions():
-    return {"trapezoidal": _solve("svj", method="trapezoidal")[0],
-            "bspline": _solve("svj", method="bspline")[0]}
+    return {(name, method): _solve(name, method=method)[0]
+            for name in ("svj", "svja") for method in ("trapezoidal", "bspline")}
 
 
-def test_transcriptions_agree_on_the_optimum(svj, other_transcriptions):
-    reference, _ = svj
-    for method, other in other_transcriptions.items():
-        assert other.converged, (method, other.status)
-        assert other.objective == pytest.approx(reference.objective, rel=0.01), method
-
-
+@pytest.mark.parametrize("name", ["svj", "svja"])
 @pytest.mark.parametrize("method", ["trapezoidal", "bspline"])
-def test_transcriptions_agree_on_push_off_time(svj, other_transcriptions, method):
-    reference, _ = svj
-    other = other_transcriptions[method]
+def test_transcriptions_agree_on_the_optimum(name, method, other_transcriptions, request):
+    reference, _ = request.getfixturevalue(name)
+    other = other_transcriptions[name, method]
+    assert other.converged, other.status
+    assert other.objective == pytest.approx(reference.objective, rel=0.01)
+
+
+SVJA_PUSH_OFF = pytest.mark.xfail(
+    reason="the criterion is nearly flat in T and SVJA's optimum T still moves with the discretization at "
+           "N=50: Hermite-Simpson 0.349 s, trapezoidal 0.377 s, B-spline 0.383 s (objectives within 0.3 %)",
+    strict=False)
+
+
+@pytest.mark.parametrize("name", ["svj", pytest.param("svja", marks=SVJA_PUSH_OFF)])
+@pytest.mark.parametrize("method", ["trapezoidal", "bspline"])
+def test_transcriptions_agree_on_push_off_time(name, method, other_transcriptions, request):
+    reference, _ = request.getfixturevalue(name)
+    other = other_transcriptions[name, method]
     assert other.summary["push_off_time"] == pytest.approx(reference.summary["push_off_time"], rel=0.05)
 
 
