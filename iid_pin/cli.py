@@ -40,6 +40,8 @@ def run_solve(args) -> int:
     from iid_pin.problem.spec import load_problem
 
     spec = load_problem(args.problem, intervals=args.intervals, method=args.transcription)
+    if args.no_compile:
+        spec.solver["compile"] = False
     out_path = Path(args.output) if args.output else Path("results") / f"{Path(args.problem).stem}.h5"
     if out_path.parent and not out_path.parent.exists():
         out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -67,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--intervals", type=int, help="number of mesh intervals (overrides the file)")
     solve.add_argument("--transcription", help="trapezoidal | hermite_simpson | bspline (overrides the file)")
     solve.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    solve.add_argument("--no-compile", action="store_true",
+                       help="evaluate the model functions in CasADi's virtual machine (no C compile; slower)")
     solve.set_defaults(run=run_solve)
 
     bench = sub.add_parser("bench", help="time the jump problems with each transcription")

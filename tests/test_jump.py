@@ -153,6 +153,18 @@ def test_cli_writes_result_and_summary(tmp_path, capsys):
     assert len(back.model_sha256) == 64
 
 
+def test_compiled_and_virtual_machine_solves_agree(tmp_path, capsys):
+    """The C-compiled point functions (native.py) and CasADi's SX virtual machine give the same solve."""
+    results = []
+    for flags in ([], ["--no-compile"]):
+        out = tmp_path / f"svj{len(flags)}.h5"
+        assert main(["solve", str(ROOT / "problems" / "svj.toml"), "-o", str(out), "--intervals", "20", "-q", *flags]) == 0
+        results.append(read_result(out))
+    compiled, interpreted = results
+    assert compiled.objective == pytest.approx(interpreted.objective, rel=1e-7)
+    np.testing.assert_allclose(compiled.q, interpreted.q, atol=1e-6)
+
+
 @pytest.mark.parametrize("intervals", ["10", "30"])   # 30: stopped during the coarse warm-start solve
 def test_interrupted_solve_writes_last_iterate(tmp_path, monkeypatch, capsys, intervals):
     from iid_pin.solvers import ipopt
