@@ -63,3 +63,18 @@ def test_compiled_library_is_cached(monkeypatch, tmp_path):
     native.compiled([fn], "tiny")                    # same source: no rebuild
     assert libraries[0].stat().st_mtime_ns == stamp
     assert not list(tmp_path.glob("tmp*"))           # no half-built files left behind
+
+
+def test_unloadable_library_falls_back(monkeypatch, tmp_path, capsys):
+    from iid_pin.problem import native
+
+    if native.compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("IID_PIN_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+    fn = ca.Function("cube", [x], [x**3])
+    assert native.compiled([fn], "broken") is not None
+    (library,) = tmp_path.glob("broken_*.so")
+    library.write_bytes(b"not a shared library")
+    assert native.compiled([fn], "broken") is None
+    assert "virtual machine" in capsys.readouterr().err

@@ -52,7 +52,12 @@ def compiled(functions: list, label: str, log=None) -> list | None:
         gen.add(functions[0].jacobian())
         if not _build(cc, gen.dump(), library, label, log or sys.stderr):
             return None
-    return [ca.external(fn.name(), str(library)) for fn in functions]
+    try:
+        return [ca.external(fn.name(), str(library)) for fn in functions]
+    except RuntimeError as exc:   # e.g. a library built on another machine sharing the home directory
+        print(f"cannot load {library} ({str(exc).strip().splitlines()[-1]}); using CasADi's virtual machine",
+              file=log or sys.stderr)
+        return None
 
 
 def _build(cc: str, source: str, library: Path, label: str, log) -> bool:
