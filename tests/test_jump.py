@@ -126,6 +126,19 @@ def test_transcriptions_agree_on_the_optimum(name, method, other_transcriptions,
     assert other.objective == pytest.approx(reference.objective, rel=0.01)
 
 
+@pytest.mark.parametrize("name", ["svj", "svja"])
+@pytest.mark.parametrize("method", ["hermite_simpson", "trapezoidal", "bspline"])
+def test_takeoff_momentum_comes_from_the_floor(name, method, other_transcriptions, request):
+    """Impulse-momentum over the push-off: m v_z(T) = ∫ (F_z − m g) dt. A transcription that integrated
+    the take-off instant's acceleration over the last interval would create momentum the floor never
+    gave (trapezoidal did, ~47 cm of apex); allow 1 % quadrature error that way, 5 % the other."""
+    result = request.getfixturevalue(name)[0] if method == "hermite_simpson" else other_transcriptions[name, method]
+    bw = result.summary["body_weight"]
+    impulse = np.trapezoid(result.contact_force[:, 0, 2] - bw, result.time)
+    momentum = bw / np.linalg.norm(result.gravity) * result.com_velocity[-1, 2]
+    assert 0.95 * impulse <= momentum <= 1.01 * impulse, (momentum, impulse)
+
+
 SVJA_PUSH_OFF = pytest.mark.xfail(
     reason="the criterion is nearly flat in T and SVJA's optimum T still moves with the discretization at "
            "N=50: Hermite-Simpson 0.349 s, trapezoidal 0.377 s, B-spline 0.383 s (objectives within 0.3 %)",
