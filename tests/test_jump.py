@@ -141,7 +141,8 @@ def test_takeoff_momentum_comes_from_the_floor(name, method, other_transcription
 
 SVJA_PUSH_OFF = pytest.mark.xfail(
     reason="the criterion is nearly flat in T and SVJA's optimum T still moves with the discretization at "
-           "N=50: Hermite-Simpson 0.349 s, trapezoidal 0.377 s, B-spline 0.383 s (objectives within 0.3 %)",
+           "N=50: Hermite-Simpson 0.350 s, B-spline 0.383 s, trapezoidal 0.358 or 0.377 s depending on "
+           "rounding (two local optima; objectives within 0.7 %)",
     strict=False)
 
 

@@ -37,6 +37,7 @@ def test_bundled_problems_load():
     ("min = 0.15", "min = 3.0", "duration.min", "min (3.0) > max"),
     ("friction = 0.8", "friction = nan", "contact.foot.friction", "finite"),
     ("[study]", "[studdy]", "studdy", "unknown key"),
+    ("order = 4", "order = 4\nrefine_after = 1.2", "transcription.refine_after", "0.95"),
 ])
 def test_bad_keys_and_values_name_file_and_key(tmp_path, old, new, key, words):
     path = _variant(tmp_path, old, new)

@@ -4,11 +4,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from iid_pin.transcription.base import JointBounds
+from iid_pin.transcription.base import JointBounds, mesh_nodes
 from iid_pin.transcription.bspline import basis_matrices, bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
 
 T_VALUE = 0.7
+MESHES = {"uniform": lambda n: None, "graded": lambda n: mesh_nodes(n, 0.6, 4.0)}
 
 
 def _bounds(n=2):
@@ -36,16 +37,18 @@ def _defects_at(traj, T, coeffs):
     return np.array(f(w, T_VALUE)).ravel()
 
 
-def test_trapezoidal_exact_for_quadratic_motion_only():
+@pytest.mark.parametrize("mesh", MESHES)
+def test_trapezoidal_exact_for_quadratic_motion_only(mesh):
     T = ca.MX.sym("T")
-    traj = trapezoidal(7, _bounds(), T, 0.5)
+    traj = trapezoidal(7, _bounds(), T, 0.5, nodes=MESHES[mesh](7))
     assert np.max(np.abs(_defects_at(traj, T, [[0.1, -0.5, 2.0], [1.0, 0.3, -4.0]]))) < 1e-12
     assert np.max(np.abs(_defects_at(traj, T, [[0.0, 0.0, 0.0, 5.0], [0, 0, 0, 1.0]]))) > 1e-4
 
 
-def test_hermite_simpson_exact_for_cubic_motion_only():
+@pytest.mark.parametrize("mesh", MESHES)
+def test_hermite_simpson_exact_for_cubic_motion_only(mesh):
     T = ca.MX.sym("T")
-    traj = hermite_simpson(5, _bounds(), T, 0.5)
+    traj = hermite_simpson(5, _bounds(), T, 0.5, nodes=MESHES[mesh](5))
     assert traj.n_points == 11
     assert np.max(np.abs(_defects_at(traj, T, [[0.1, -0.5, 2.0, 3.0], [1.0, 0.3, -4.0, -1.0]]))) < 1e-12
     assert np.max(np.abs(_defects_at(traj, T, [[0, 0, 0, 0, 0, 40.0], [0, 0, 0, 0, 0, 1.0]]))) > 1e-6
@@ -61,19 +64,21 @@ def test_hermite_simpson_midpoint_acceleration_is_interpolated():
     assert np.allclose(a, [1.0, 2.0, 3.0, 0.5, -2.0, 1.0, 4.0])
 
 
+@pytest.mark.parametrize("mesh", MESHES)
 @pytest.mark.parametrize("make", [trapezoidal, hermite_simpson])
-def test_quadrature_weights_integrate_polynomials(make):
+def test_quadrature_weights_integrate_polynomials(make, mesh):
     T = ca.MX.sym("T")
-    traj = make(6, _bounds(), T, 0.5)
+    traj = make(6, _bounds(), T, 0.5, nodes=MESHES[mesh](6))
     assert np.isclose(traj.weights.sum(), 1.0)
     assert np.isclose(traj.weights @ traj.tau, 0.5)
     if make is hermite_simpson:
         assert np.isclose(traj.weights @ traj.tau**3, 0.25)
 
 
-def test_bspline_reproduces_cubic_and_its_derivatives():
+@pytest.mark.parametrize("mesh", MESHES)
+def test_bspline_reproduces_cubic_and_its_derivatives(mesh):
     tau = np.linspace(0, 1, 41)
-    B0, B1, B2 = basis_matrices(12, 4, tau)
+    B0, B1, B2 = basis_matrices(12, 4, tau, MESHES[mesh](9))
     assert np.allclose(B0.sum(axis=1), 1.0)   # partition of unity, including τ = 1
     target = 0.3 - 1.2 * tau + 2.0 * tau**2 - 0.7 * tau**3
     c, *_ = np.linalg.lstsq(B0, target, rcond=None)
@@ -91,3 +96,14 @@ def test_bspline_time_scaling():
     q2, v2, a2 = (np.array(x).ravel() for x in f(c, 2.0))
     assert np.allclose(q1, q2) and np.allclose(v1, 2 * v2) and np.allclose(a1, 4 * a2)
     assert np.isclose(q1[0], c[0]) and np.isclose(q1[-1], c[-1])   # clamped ends
+
+
+def test_graded_mesh_nodes():
+    nodes = mesh_nodes(50, 0.85, 4.0)
+    steps = np.diff(nodes)
+    assert len(nodes) == 51 and nodes[0] == 0.0 and nodes[-1] == 1.0 and np.all(steps > 0)
+    assert np.isclose(nodes, 0.85).any()                         # the grading starts on a node
+    coarse, fine = steps[nodes[:-1] < 0.85 - 1e-12], steps[nodes[:-1] >= 0.85 - 1e-12]
+    assert np.allclose(coarse, coarse[0]) and np.allclose(fine, fine[0])
+    assert 3.5 < coarse[0] / fine[0] < 4.5
+    assert np.allclose(mesh_nodes(10), np.linspace(0, 1, 11))

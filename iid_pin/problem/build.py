@@ -21,7 +21,7 @@ from iid_pin.problem.context import ConstraintBlock, ContactPoints, NodeContext
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.functions import build_model_functions, build_point_function, numeric_frame_offsets
 from iid_pin.problem.spec import ProblemSpec
-from iid_pin.transcription.base import JointBounds
+from iid_pin.transcription.base import JointBounds, mesh_nodes
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
 
@@ -250,11 +250,14 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
 
     T = ca.MX.sym("T")
     make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
+    nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
     if make is not None:
         traj = make(spec.intervals, bounds, T, duration_guess,
-                    takeoff=any(t.term == "takeoff" for t in spec.constraints))
+                    takeoff=any(t.term == "takeoff" for t in spec.constraints), nodes=nodes)
     else:
-        traj = bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order)
+        breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
+        traj = bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
+                       nodes=nodes, breaks=breaks)
     K = traj.n_points
 
     fixed_values = np.array([spec.fixed_joints.get(n, 0.0) for n in names])

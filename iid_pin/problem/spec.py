@@ -48,6 +48,8 @@ class ProblemSpec:
     intervals: int
     control_points: int
     spline_order: int
+    refine_after: float | None
+    refine_factor: float
     duration_guess: float
     duration_min: float
     duration_max: float
@@ -130,6 +132,9 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
     file_intervals = tr.number("intervals", 50, low=2, high=2000, integer=True)
     control_points = tr.number("control_points", 12, low=4, high=200, integer=True)
     order = tr.number("order", 4, low=2, high=8, integer=True)
+    # optional mesh grading: intervals refine_factor times shorter after the fraction refine_after of T
+    refine_after = tr.number("refine_after", None, low=0.05, high=0.95)
+    refine_factor = tr.number("refine_factor", 4.0, low=1.0, high=50.0)
     tr.finish()
     if control_points < order:
         raise tr.error("control_points", f"must be >= order ({order})")
@@ -194,6 +199,7 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
         path=path, text=text, name=name, description=description, urdf=urdf, fixed_joints=fixed,
         subject=subject, strength=strength, method=method or file_method,
         intervals=intervals or file_intervals, control_points=control_points, spline_order=order,
+        refine_after=refine_after, refine_factor=refine_factor,
         duration_guess=d_guess, duration_min=d_min, duration_max=d_max, initial_posture=posture,
         initial_free=free, final_guess=final_posture, contacts=contacts, objectives=objectives,
         constraints=constraints, reserve_joints=reserve_joints, reserve_weight=reserve_weight,

@@ -60,6 +60,19 @@ def linear_guess(bounds: JointBounds, tau: np.ndarray, duration: float):
     return q, v, a
 
 
+def mesh_nodes(n_intervals: int, refine_after: float | None = None, refine_factor: float = 4.0) -> np.ndarray:
+    """Mesh nodes as fractions of the final time: uniform, or, with ``refine_after``, piecewise uniform with
+    intervals ``refine_factor`` times shorter after that fraction (where the motion changes fastest, e.g.
+    the last ~15 % before a take-off)."""
+    if refine_after is None:
+        return np.linspace(0.0, 1.0, n_intervals + 1)
+    share = (1.0 - refine_after) * refine_factor
+    fine = int(round(n_intervals * share / (refine_after + share)))
+    fine = min(max(fine, 1), n_intervals - 1)
+    coarse = n_intervals - fine
+    return np.concatenate([np.linspace(0.0, refine_after, coarse + 1), np.linspace(refine_after, 1.0, fine + 1)[1:]])
+
+
 def stack_columns(parts):
     """Column-major flattening of a list of (n, K) blocks into one vector, for bounds and guesses."""
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1, order="F") for p in parts])

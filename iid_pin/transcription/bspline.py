@@ -12,12 +12,15 @@ from scipy.interpolate import BSpline
 from iid_pin.transcription.base import JointBounds, Trajectory, stack_columns
 
 
-def basis_matrices(n_control: int, order: int, tau: np.ndarray):
-    """Basis values and their first two τ-derivatives at ``tau``: three (K, n_control) matrices."""
+def basis_matrices(n_control: int, order: int, tau: np.ndarray, breaks: np.ndarray | None = None):
+    """Basis values and their first two τ-derivatives at ``tau``: three (K, n_control) matrices.
+    ``breaks``: the n_control − order + 2 knot-span boundaries from 0 to 1 (default: uniform)."""
     degree = order - 1
     if n_control < order:
         raise ValueError(f"a B-spline of order {order} needs at least {order} control points")
-    interior = np.linspace(0.0, 1.0, n_control - degree + 1)[1:-1]
+    if breaks is None:
+        breaks = np.linspace(0.0, 1.0, n_control - degree + 1)
+    interior = np.asarray(breaks, dtype=float)[1:-1]
     knots = np.concatenate([np.zeros(order), interior, np.ones(order)])
     eye = np.eye(n_control)
     spline = BSpline(knots, eye, degree, extrapolate=False)
@@ -30,11 +33,14 @@ def basis_matrices(n_control: int, order: int, tau: np.ndarray):
 
 
 def bspline(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-            n_control: int = 12, order: int = 4) -> Trajectory:
-    """B-spline joint trajectories with ``n_control`` control points per free joint."""
+            n_control: int = 12, order: int = 4, nodes: np.ndarray | None = None,
+            breaks: np.ndarray | None = None) -> Trajectory:
+    """B-spline joint trajectories with ``n_control`` control points per free joint, checked at
+    ``n_intervals + 1`` constraint points, evenly spaced or at ``nodes``; knot spans uniform or at
+    ``breaks`` (see basis_matrices)."""
     n = len(bounds.names)
-    tau = np.linspace(0.0, 1.0, n_intervals + 1)
-    B0, B1, B2 = basis_matrices(n_control, order, tau)
+    tau = np.linspace(0.0, 1.0, n_intervals + 1) if nodes is None else np.asarray(nodes, dtype=float)
+    B0, B1, B2 = basis_matrices(n_control, order, tau, breaks)
     C = ca.MX.sym("c", n, n_control)
     # sparse basis matrices: each point depends only on the `order` control points around it
     q = ca.mtimes(C, ca.sparsify(ca.DM(B0.T)))
@@ -47,14 +53,16 @@ def bspline(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: flo
     upper = stack_columns([bounds.upper[:, None] * ones])
     if bounds.profile is not None:   # least-squares fit of the control points to the given motion
         dense = np.linspace(0.0, 1.0, 10 * n_control)
-        control, *_ = np.linalg.lstsq(basis_matrices(n_control, order, dense)[0], bounds.profile(dense)[0].T,
+        control, *_ = np.linalg.lstsq(basis_matrices(n_control, order, dense, breaks)[0], bounds.profile(dense)[0].T,
                                       rcond=None)
         guess = stack_columns([np.clip(control.T, bounds.lower[:, None], bounds.upper[:, None])])
     else:
         s = np.linspace(0.0, 1.0, n_control)
         guess = stack_columns([bounds.start_guess[:, None] + (bounds.end_guess - bounds.start_guess)[:, None] * s])
-    weights = np.full(n_intervals + 1, 1.0 / n_intervals)
-    weights[[0, -1]] *= 0.5
+    dtau = np.diff(tau)
+    weights = np.zeros(n_intervals + 1)
+    weights[:-1] += dtau / 2
+    weights[1:] += dtau / 2
     return Trajectory("bspline", tau, ca.vec(C), lower, upper, guess, q, v, a,
                       ca.MX(0, 1), weights, [])
 

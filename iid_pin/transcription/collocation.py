@@ -23,29 +23,37 @@ def _point_variables(prefix: str, n: int, K: int, bounds: JointBounds, tau: np.n
     return q, v, a, w, lower, upper, guess
 
 
+def _steps(nodes: np.ndarray, n: int, T: ca.MX) -> ca.MX:
+    """Interval lengths (s) as an (n, N) row-repeated matrix."""
+    return ca.repmat(ca.DM(np.diff(nodes)).T, n, 1) * T
+
+
 def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-                takeoff: bool = False) -> Trajectory:
-    """Trapezoidal collocation on ``n_intervals`` equal intervals (N+1 constraint points).
+                takeoff: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
+    """Trapezoidal collocation on ``n_intervals`` intervals (N+1 constraint points), equal or at the given
+    ``nodes`` (fractions of T, see base.mesh_nodes).
 
     With ``takeoff`` the final point's acceleration is the take-off instant's: it enters inverse dynamics
     at T only, and the last interval is integrated with the acceleration of the point before it."""
     N = n_intervals
     n = len(bounds.names)
-    tau = np.linspace(0.0, 1.0, N + 1)
+    tau = np.linspace(0.0, 1.0, N + 1) if nodes is None else np.asarray(nodes, dtype=float)
     q, v, a, w, lower, upper, guess = _point_variables("", n, N + 1, bounds, tau, duration_guess)
-    h = T / N
+    h = _steps(tau, n, T)
     a_kin = ca.horzcat(a[:, :-1], a[:, -2]) if takeoff else a
     dq = q[:, 1:] - q[:, :-1] - h / 2 * (v[:, 1:] + v[:, :-1])
     dv = v[:, 1:] - v[:, :-1] - h / 2 * (a_kin[:, 1:] + a_kin[:, :-1])
-    weights = np.full(N + 1, 1.0 / N)
-    weights[[0, -1]] *= 0.5
+    dtau = np.diff(tau)
+    weights = np.zeros(N + 1)
+    weights[:-1] += dtau / 2
+    weights[1:] += dtau / 2
     return Trajectory("trapezoidal", tau, w, lower, upper, guess, q, v, a,
                       ca.vertcat(ca.vec(dq), ca.vec(dv)), weights,
                       ["defect q", "defect v"])
 
 
 def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-                    takeoff: bool = False) -> Trajectory:
+                    takeoff: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
     """Separated Hermite–Simpson collocation: nodes and interval midpoints are constraint points (2N+1).
 
     q and v are variables at nodes and midpoints; the acceleration (the control) is a variable at the
@@ -55,7 +63,10 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
     """
     N = n_intervals
     n = len(bounds.names)
-    tau = np.linspace(0.0, 1.0, 2 * N + 1)
+    node_tau = np.linspace(0.0, 1.0, N + 1) if nodes is None else np.asarray(nodes, dtype=float)
+    tau = np.empty(2 * N + 1)
+    tau[0::2] = node_tau
+    tau[1::2] = 0.5 * (node_tau[:-1] + node_tau[1:])
     q = ca.MX.sym("q", n, 2 * N + 1)
     v = ca.MX.sym("v", n, 2 * N + 1)
     a_nodes = ca.MX.sym("a", n, N + 1)
@@ -74,17 +85,18 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
         spread[N, 2 * N - 1], spread[N - 1, 2 * N - 1] = 0.0, 1.0
     a = ca.mtimes(a_nodes, ca.sparsify(ca.DM(spread)))
     a_kin = ca.horzcat(a[:, :-1], a_nodes[:, -2]) if takeoff else a
-    h = T / N
+    h = _steps(node_tau, n, T)
     k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
     # Hermite interpolation of q and v at the midpoints, then Simpson quadrature across each interval.
     q_mid = q[:, m] - (q[:, k] + q[:, k1]) / 2 - h / 8 * (v[:, k] - v[:, k1])
     v_mid = v[:, m] - (v[:, k] + v[:, k1]) / 2 - h / 8 * (a_kin[:, k] - a_kin[:, k1])
     q_simpson = q[:, k1] - q[:, k] - h / 6 * (v[:, k] + 4 * v[:, m] + v[:, k1])
     v_simpson = v[:, k1] - v[:, k] - h / 6 * (a_kin[:, k] + 4 * a_kin[:, m] + a_kin[:, k1])
+    dtau = np.diff(node_tau)
     weights = np.zeros(2 * N + 1)
-    weights[0:-1:2] += 1.0 / (6 * N)
-    weights[2::2] += 1.0 / (6 * N)
-    weights[1::2] += 4.0 / (6 * N)
+    weights[0:-1:2] += dtau / 6
+    weights[2::2] += dtau / 6
+    weights[1::2] += 4 * dtau / 6
     return Trajectory("hermite_simpson", tau, w, lower, upper, guess, q, v, a,
                       ca.vertcat(ca.vec(q_mid), ca.vec(v_mid), ca.vec(q_simpson), ca.vec(v_simpson)),
                       weights, ["midpoint q", "midpoint v", "simpson q", "simpson v"])
