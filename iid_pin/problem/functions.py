@@ -81,7 +81,8 @@ def build_point_function(fns: ModelFunctions, muscles, contacts, body_weight: fl
     Inputs: q, v, a, f_norm (f_i/F_i), contact (per contact [F_x, F_z] / BW and M_y / (BW·m)),
     tau_reserve (N m). Outputs: the inverse-dynamics residual / (BW·1 m), the strength margin
     (f_i − N_i)/F_i, friction and centre-of-pressure margins (≤ 0 when satisfied), COM position and
-    velocity, and the activation f_i/N_i. ``contacts`` is a list of ContactPoints-like objects (name, heel/toe offsets, friction).
+    velocity, and the activation f_i/N_i. ``contacts`` is a list of ContactPoints-like objects (name,
+    heel/toe offsets, friction).
     """
     q, v, a = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv)
     nm, nc = len(muscles), len(contacts)
