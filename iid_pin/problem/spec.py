@@ -9,6 +9,7 @@ from iid_pin.errors import UserError
 from iid_pin.objectives.terms import OBJECTIVES
 from iid_pin.problem.toml_reader import Table, read_toml, suggest
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
+from iid_pin.validation.references import reference_body_mass
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 
@@ -117,8 +118,6 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
     if weigh_on is not None:
         if "mass" in subject:
             raise subject_t.error("mass_from_reference", "give either mass or mass_from_reference, not both")
-        from iid_pin.validation.references import reference_body_mass
-
         reference = weigh_on if "/" in weigh_on and not (path.parent / weigh_on).exists() \
             else str(path.parent / weigh_on)
         subject["mass"] = reference_body_mass(reference)
