@@ -222,6 +222,54 @@ def _exported(fns, traj, T, Q, V, A, F_muscle, tau_res, com, com_vel, contacts) 
     return outputs
 
 
+def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float):
+    """The transcription named in the spec, on its (possibly graded) mesh."""
+    nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
+    make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
+    if make is not None:
+        return make(spec.intervals, bounds, T, duration_guess,
+                    takeoff=any(t.term == "takeoff" for t in spec.constraints), nodes=nodes)
+    breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
+    return bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
+                   nodes=nodes, breaks=breaks)
+
+
+def _contact_variables(spec: ProblemSpec, sym, K: int, body_weight: float, q_neutral: np.ndarray):
+    """Per contact a (3, K) wrench variable [F_x, F_z in body weights; M_y in body weight · m] and its
+    ContactPoints (world force and moment in N, N m; support limits from the neutral posture)."""
+    contact_vars, contacts = [], {}
+    for c in spec.contacts:
+        w_c = ca.MX.sym(f"contact_{c.name}", 3, K)
+        contact_vars.append(w_c)
+        zero = ca.MX(1, K)
+        force = ca.vertcat(w_c[0, :], zero, w_c[1, :]) * body_weight
+        moment = ca.vertcat(zero, w_c[2, :] * body_weight, zero)
+        heel, toe = numeric_frame_offsets(sym, c.frame, c.heel, c.toe, q_neutral)
+        contacts[c.name] = ContactPoints(c.name, c.frame, force, moment, heel, toe, c.friction)
+    return contact_vars, contacts
+
+
+def _reserve_torques(spec: ProblemSpec, names: list, K: int):
+    """Normalized reserve-torque variables (listed joints × K) and the full (nv, K) torque in N m."""
+    reserve_idx = [names.index(j) for j in spec.reserve_joints]
+    tau_res_norm = ca.MX.sym("tau_reserve", len(reserve_idx), K)
+    tau_res = ca.vertcat(*[tau_res_norm[reserve_idx.index(i), :] * spec.reserve_max if i in reserve_idx
+                           else ca.MX(1, K) for i in range(len(names))])
+    return tau_res_norm, tau_res
+
+
+def _objective_terms(spec: ProblemSpec, ctx: NodeContext, tau_res_norm: ca.MX):
+    """Weighted objective terms of the problem file (and the reserve-torque penalty), with unique names."""
+    term_values, term_names = [], []
+    for term in spec.objectives:
+        term_values.append(term.weight * OBJECTIVES[term.term].function(ctx, term.params))
+        term_names.append(term.term if term.term not in term_names else f"{term.term}_{len(term_names)}")
+    if tau_res_norm.numel():
+        term_values.append(spec.reserve_weight * ctx.integral(ca.sum1(tau_res_norm**2)) / ctx.T)
+        term_names.append("reserve_torques")
+    return term_values, term_names
+
+
 def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
     """Turn a checked problem spec into an NLP ready for IPOPT; ``guess`` (a Result of the same problem,
     e.g. on a coarser mesh) replaces the straight-line initial guess."""
@@ -249,15 +297,7 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
     body_weight = mass * g
 
     T = ca.MX.sym("T")
-    make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
-    nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
-    if make is not None:
-        traj = make(spec.intervals, bounds, T, duration_guess,
-                    takeoff=any(t.term == "takeoff" for t in spec.constraints), nodes=nodes)
-    else:
-        breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
-        traj = bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
-                       nodes=nodes, breaks=breaks)
+    traj = _trajectory(spec, bounds, T, duration_guess)
     K = traj.n_points
 
     fixed_values = np.array([spec.fixed_joints.get(n, 0.0) for n in names])
@@ -268,21 +308,10 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
     f_norm = ca.MX.sym("f_norm", nm, K)
     max_force = np.array([m.max_isometric_force for m in muscles])
     F_muscle = f_norm * ca.DM(max_force) if nm else ca.MX(0, K)
-    contact_vars, contacts = [], {}
     q_neutral = fixed_values.copy()
-    for c in spec.contacts:
-        w_c = ca.MX.sym(f"contact_{c.name}", 3, K)   # F_x, F_z (body weights), M_y (body weight · m)
-        contact_vars.append(w_c)
-        zero = ca.MX(1, K)
-        force = ca.vertcat(w_c[0, :], zero, w_c[1, :]) * body_weight
-        moment = ca.vertcat(zero, w_c[2, :] * body_weight, zero)
-        heel, toe = numeric_frame_offsets(sym, c.frame, c.heel, c.toe, q_neutral)
-        contacts[c.name] = ContactPoints(c.name, c.frame, force, moment, heel, toe, c.friction)
+    contact_vars, contacts = _contact_variables(spec, sym, K, body_weight, q_neutral)
     W = ca.vertcat(*contact_vars) if contact_vars else ca.MX(0, K)
-    reserve_idx = [names.index(j) for j in spec.reserve_joints]
-    tau_res_norm = ca.MX.sym("tau_reserve", len(reserve_idx), K)
-    tau_res = ca.vertcat(*[tau_res_norm[reserve_idx.index(i), :] * spec.reserve_max if i in reserve_idx
-                           else ca.MX(1, K) for i in range(len(names))])
+    tau_res_norm, tau_res = _reserve_torques(spec, names, K)
 
     point = build_point_function(fns, muscles, list(contacts.values()), body_weight, spec.strength,
                                  model.nq, model.nv)
@@ -316,13 +345,7 @@ def build_problem(spec: ProblemSpec, guess=None) -> BuiltProblem:
         except KeyError as exc:
             raise UserError(f"{exc.args[0]}", file=spec.path, key=term.key) from None
 
-    term_values, term_names = [], []
-    for term in spec.objectives:
-        term_values.append(term.weight * OBJECTIVES[term.term].function(ctx, term.params))
-        term_names.append(term.term if term.term not in term_names else f"{term.term}_{len(term_names)}")
-    if reserve_idx:
-        term_values.append(spec.reserve_weight * ctx.integral(ca.sum1(tau_res_norm**2)) / T)
-        term_names.append("reserve_torques")
+    term_values, term_names = _objective_terms(spec, ctx, tau_res_norm)
     objective = ca.sum1(ca.vertcat(*term_values))
 
     parts = _decision_parts(spec, traj, T, duration_guess, f_norm, max_force, contacts, contact_vars,
