@@ -19,7 +19,3 @@ class UserError(Exception):
         elif key:
             where = f"[{key}] "
         super().__init__(where + message)
-
-
-class SolveFailed(Exception):
-    """A solve that did not converge (the result is still written, marked not converged): exit code 1."""

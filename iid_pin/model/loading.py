@@ -30,10 +30,6 @@ class HumanModel:
         """Names of the joints (each 1 DOF here), in velocity-vector order."""
         return list(self.pin_model.names)[1:]
 
-    def link_names(self) -> list[str]:
-        """Names of the URDF links (Pinocchio BODY frames)."""
-        return [f.name for f in self.pin_model.frames if f.type == pin.FrameType.BODY]
-
     def frame_names(self) -> list[str]:
         """Names of all Pinocchio frames."""
         return [f.name for f in self.pin_model.frames]

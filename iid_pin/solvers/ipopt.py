@@ -23,7 +23,7 @@ class SolveOutcome:
 
 
 class _Progress(ca.Callback):
-    """Iteration callback: prints a line every ``every`` iterations, keeps the last x, stops on request."""
+    """Iteration callback: prints a line every ``every`` iterations, stops on request."""
 
     def __init__(self, nx: int, ng: int, lbg, ubg, every: int, out):
         ca.Callback.__init__(self)
@@ -32,7 +32,6 @@ class _Progress(ca.Callback):
         self.every = every
         self.out = out
         self.iteration = 0
-        self.last_x = None
         self.stop_requested = False
         self.started = time.perf_counter()
         self.construct("progress", {})
@@ -60,7 +59,6 @@ class _Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, args):
-        self.last_x = np.array(args[0]).ravel()
         if self.out is not None and self.iteration % self.every == 0:
             g = np.array(args[2]).ravel()
             viol = max_violation(g, self.lbg, self.ubg)

@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from iid_pin.errors import UserError
 from iid_pin.validation.forceplate import analyse_table, vertical_force
@@ -70,8 +69,3 @@ def reference_body_mass(spec: str, options: ReferenceOptions | None = None) -> f
     if trial.mass is None:
         raise UserError("has no vertical force to weigh the subject", file=str(spec), key="force")
     return float(trial.mass)
-
-
-def reference_label(spec: str) -> str:
-    """Short display name of a reference."""
-    return Path(spec).name if Path(spec).suffix else str(spec)
