@@ -47,6 +47,15 @@ class Result:
       constraint_violations {constraint name: worst violation} (in the constraint's own units).
       solver ("ipopt", "complex", ...), status, converged, iterations, wall_time s, transcription, n_intervals.
 
+    Problem-declared outputs, parameters and reports (keys become HDF5 names: no "/")
+      outputs {name: array} whose first axis is the node axis (N, ...), e.g. pedal_force_left (N, 3);
+      output_units {name: unit} and output_dims {name: one label per axis, the first "node"} for every output;
+      output_labels {name: names along the last axis} optional (outputs of 2+ axes only);
+      output_descriptions {name: text} optional (missing ones become "").
+      parameters {name: value used in the solve} with parameter_units and parameter_free (True = optimized
+      design variable, False = fixed) for every parameter; parameter_descriptions optional (as outputs).
+      reports: names of the summary reports the problem selected, e.g. ["jump"].
+
     Provenance
       problem_text, problem_path; model_path, model_sha256 (the URDF, muscles inside it, see `file_sha256`);
       subject {"height": m, "mass": kg} used for scaling ({} if none); notes (free text).
@@ -95,6 +104,16 @@ class Result:
     subject: dict[str, float] = field(default_factory=dict)
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     notes: str = ""
+    outputs: dict[str, np.ndarray] = field(default_factory=dict)
+    output_units: dict[str, str] = field(default_factory=dict)
+    output_dims: dict[str, list[str]] = field(default_factory=dict)
+    output_labels: dict[str, list[str]] = field(default_factory=dict)
+    output_descriptions: dict[str, str] = field(default_factory=dict)
+    parameters: dict[str, float] = field(default_factory=dict)
+    parameter_units: dict[str, str] = field(default_factory=dict)
+    parameter_free: dict[str, bool] = field(default_factory=dict)
+    parameter_descriptions: dict[str, str] = field(default_factory=dict)
+    reports: list[str] = field(default_factory=list)
 
     def __post_init__(self):
         """Normalize types: float64 arrays, str lists, float dicts; fill omitted muscle/contact arrays."""
@@ -110,6 +129,17 @@ class Result:
         for name in ("objective_terms", "summary", "constraint_violations", "subject"):
             put(self, name, {str(k): float(val) for k, val in getattr(self, name).items()})
         put(self, "summary_units", {str(k): str(u) for k, u in self.summary_units.items()})
+        put(self, "outputs", {str(k): np.array(x, dtype=float) for k, x in self.outputs.items()})
+        put(self, "parameters", {str(k): float(x) for k, x in self.parameters.items()})
+        put(self, "parameter_free", {str(k): bool(x) for k, x in self.parameter_free.items()})
+        for name in ("output_units", "parameter_units"):
+            put(self, name, {str(k): str(u) for k, u in getattr(self, name).items()})
+        for name in ("output_dims", "output_labels"):
+            put(self, name, {str(k): [str(s) for s in x] for k, x in getattr(self, name).items()})
+        for name, keys in (("output_descriptions", self.outputs), ("parameter_descriptions", self.parameters)):
+            given = {str(k): str(text) for k, text in getattr(self, name).items()}
+            put(self, name, {k: "" for k in keys} | given)
+        put(self, "reports", [str(s) for s in self.reports])
         for name in ("solver", "status", "transcription", "problem_text", "problem_path",
                      "model_path", "model_sha256", "notes"):
             put(self, name, str(getattr(self, name)))
@@ -256,6 +286,9 @@ class Result:
             extra = sorted(set(self.summary_units) - set(self.summary))
             raise ValueError(f"Result.summary_units: must have the keys of summary "
                              f"(missing {missing}, extra {extra})")
+        _check_names("reports", self.reports)
+        self._validate_outputs()
+        self._validate_parameters()
         if self.objective_terms and math.isfinite(self.objective):
             total = math.fsum(self.objective_terms.values())
             if not math.isclose(total, self.objective, rel_tol=1e-6, abs_tol=1e-9):
@@ -265,6 +298,43 @@ class Result:
         if self.n_intervals < 0:
             raise ValueError(f"Result.n_intervals: negative ({self.n_intervals})")
         return self
+
+    def _validate_outputs(self) -> None:
+        for name in ("outputs", "output_units", "output_dims", "output_labels", "output_descriptions"):
+            for key in getattr(self, name):
+                _check_key(name, key)
+        for name in ("output_units", "output_dims"):
+            _check_same_keys(name, getattr(self, name), "outputs", self.outputs)
+        for name in ("output_labels", "output_descriptions"):
+            _check_subset(name, getattr(self, name), "outputs", self.outputs)
+        n = self.n_nodes
+        for key, value in self.outputs.items():
+            if value.ndim < 1 or value.shape[0] != n:
+                raise ValueError(f"Result.outputs: {key!r} has shape {value.shape}, "
+                                 f"expected the node axis first (N={n}, ...)")
+            dims = self.output_dims[key]
+            if len(dims) != value.ndim:
+                raise ValueError(f"Result.output_dims: {key!r} has {len(dims)} labels for {value.ndim} axes")
+            if dims[0] != "node":
+                raise ValueError(f"Result.output_dims: {key!r} must start with 'node', got {dims[0]!r}")
+            if any(not d or any(c.isspace() for c in d) for d in dims):
+                raise ValueError(f"Result.output_dims: {key!r} has an empty label or one with spaces: {dims}")
+            labels = self.output_labels.get(key)
+            if labels is None:
+                continue
+            if value.ndim < 2:
+                raise ValueError(f"Result.output_labels: {key!r} has only the node axis (nothing to label)")
+            if len(labels) != value.shape[-1]:
+                raise ValueError(f"Result.output_labels: {key!r} has {len(labels)} labels for a last axis "
+                                 f"of length {value.shape[-1]}")
+
+    def _validate_parameters(self) -> None:
+        for name in ("parameters", "parameter_units", "parameter_free", "parameter_descriptions"):
+            for key in getattr(self, name):
+                _check_key(name, key)
+        for name in ("parameter_units", "parameter_free"):
+            _check_same_keys(name, getattr(self, name), "parameters", self.parameters)
+        _check_subset("parameter_descriptions", self.parameter_descriptions, "parameters", self.parameters)
 
 
 #: Names of the Result fields that hold numpy arrays.
@@ -292,6 +362,19 @@ def _check_key(field_name: str, key: str) -> None:
     # Keys become HDF5 dataset names: no "/" and not "." or empty.
     if not key or key == "." or "/" in key:
         raise ValueError(f"Result.{field_name}: key {key!r} is not allowed (empty, '.' or containing '/')")
+
+
+def _check_same_keys(field_name: str, values: dict, of_name: str, of: dict) -> None:
+    if set(values) != set(of):
+        missing, extra = sorted(set(of) - set(values)), sorted(set(values) - set(of))
+        raise ValueError(f"Result.{field_name}: must have the keys of {of_name} "
+                         f"(missing {missing}, extra {extra})")
+
+
+def _check_subset(field_name: str, values: dict, of_name: str, of: dict) -> None:
+    extra = sorted(set(values) - set(of))
+    if extra:
+        raise ValueError(f"Result.{field_name}: key(s) {extra} not in {of_name}")
 
 
 def units_from_model(model) -> tuple[list[str], list[str] | None]:

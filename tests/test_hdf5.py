@@ -49,21 +49,59 @@ def make_result(n=9, seed=0, **changes) -> Result:
         problem_text='[task]\nname = "svj"  # µ = 0.25, Margaria — ü\n', problem_path="problems/svj.toml",
         model_path="urdf/svj.urdf", model_sha256="ab" * 32,
         subject={"height": 1.766, "mass": 69.8}, gravity=np.array([0.0, 0.0, -9.81]), notes="synthetic ✓",
+        **declared_fields(n, rng),
     )
     fields.update(changes)
     return Result(**fields)
+
+
+def declared_fields(n, rng) -> dict:
+    """Problem-declared outputs (1-D, 2-D, 3-D, one empty), parameters (free and fixed) and reports."""
+    drift = rng.normal(0, 1e-3, (n, 2))
+    drift[0] = np.nan  # NaN survives the round trip
+    outputs = {
+        "crank_angle": np.linspace(0, 2 * np.pi, n),
+        "metabolic_power": rng.uniform(0, 400, (n, len(MUSCLES))),
+        "loop_drift_foot": drift,
+        "segment_force": rng.normal(size=(n, 2, 3)),
+        "activation": np.zeros((n, 0)),
+    }
+    return dict(
+        outputs=outputs,
+        output_units={"crank_angle": "rad", "metabolic_power": "W", "loop_drift_foot": "m",
+                      "segment_force": "N", "activation": "1"},
+        output_dims={"crank_angle": ["node"], "metabolic_power": ["node", "muscle"],
+                     "loop_drift_foot": ["node", "xz"], "segment_force": ["node", "segment", "xyz"],
+                     "activation": ["node", "muscle"]},
+        output_labels={"metabolic_power": MUSCLES, "loop_drift_foot": ["x", "z"],
+                       "segment_force": ["x", "y", "z"], "activation": []},
+        output_descriptions={"crank_angle": "crank angle from top dead centre", "metabolic_power": "Umberger µ"},
+        parameters={"crank_length": 0.175, "seat_height": 0.71},
+        parameter_units={"crank_length": "m", "seat_height": "m"},
+        parameter_free={"crank_length": False, "seat_height": True},
+        parameter_descriptions={"seat_height": "saddle height above the crank axis"},
+        reports=["jump", "pedaling"],
+    )
 
 
 def assert_results_equal(a: Result, b: Result) -> None:
     for f in dataclasses.fields(Result):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if f.name in ARRAY_FIELDS:
-            assert x.dtype == y.dtype == np.float64, f.name
-            assert x.shape == y.shape, f.name
-            assert np.array_equal(x, y, equal_nan=True), f.name
+            assert_arrays_equal(x, y, f.name)
+        elif f.name == "outputs":
+            assert list(x) == list(y), f.name
+            for key in x:
+                assert_arrays_equal(x[key], y[key], f"outputs[{key!r}]")
         else:
             assert type(x) is type(y), f.name
             assert x == y, f.name
+
+
+def assert_arrays_equal(x, y, what):
+    assert x.dtype == y.dtype == np.float64, what
+    assert x.shape == y.shape, what
+    assert np.array_equal(x, y, equal_nan=True), what
 
 
 def listing(directory):
@@ -105,10 +143,65 @@ def test_result_without_muscles_or_contacts_gets_empty_arrays():
     (dict(objective=1.0), "Result.objective_terms"),  # terms no longer sum to the objective
     (dict(muscle_force=None), "Result.muscle_force"),
     (dict(summary={"a/b": 1.0}, summary_units={"a/b": "m"}), "Result.summary"),
+    (dict(reports=["jump", "jump"]), "Result.reports"),
 ])
 def test_validate_names_the_bad_field(changes, field):
     with pytest.raises(ValueError, match=field):
         make_result(**changes).validate()
+
+
+def changed_declared(**changes) -> dict:
+    """declared_fields with some entries of its dicts replaced (value None: entry removed)."""
+    fields = declared_fields(9, np.random.default_rng(0))
+    for name, entries in changes.items():
+        fields[name] = {**fields[name], **entries}
+        fields[name] = {k: v for k, v in fields[name].items() if v is not None}
+    return fields
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(outputs={"crank_angle": np.zeros(8)}), r"Result\.outputs: 'crank_angle' has shape \(8,\)"),
+    (dict(outputs={"crank_angle": np.float64(1.0)}), r"Result\.outputs: 'crank_angle' has shape \(\)"),
+    (dict(output_units={"crank_angle": None}), r"Result\.output_units: .*missing \['crank_angle'\]"),
+    (dict(output_units={"pedal_force": "N"}), r"Result\.output_units: .*extra \['pedal_force'\]"),
+    (dict(output_dims={"segment_force": ["node", "xyz"]}), r"Result\.output_dims: 'segment_force' has 2 labels"),
+    (dict(output_dims={"metabolic_power": ["muscle", "node"]}), r"Result\.output_dims: 'metabolic_power'.*'node'"),
+    (dict(output_dims={"loop_drift_foot": ["node", "x z"]}), r"Result\.output_dims: 'loop_drift_foot'"),
+    (dict(output_labels={"metabolic_power": ["soleus", "vasti"]}),
+     r"Result\.output_labels: 'metabolic_power' has 2 labels for a last axis of length 3"),
+    (dict(output_labels={"crank_angle": ["t"] * 9}), r"Result\.output_labels: 'crank_angle' has only the node"),
+    (dict(output_labels={"pedal_force": ["x"]}), r"Result\.output_labels: .*\['pedal_force'\] not in outputs"),
+    (dict(output_descriptions={"pedal_force": "?"}), r"Result\.output_descriptions: .*\['pedal_force'\]"),
+    (dict(outputs={"foot/drift": np.zeros(9)}, output_units={"foot/drift": "m"},
+          output_dims={"foot/drift": ["node"]}), r"Result\.outputs: key 'foot/drift' is not allowed"),
+    (dict(parameter_units={"seat_height": None}), r"Result\.parameter_units: .*missing \['seat_height'\]"),
+    (dict(parameter_free={"saddle": True}), r"Result\.parameter_free: .*extra \['saddle'\]"),
+    (dict(parameters={"a/b": 1.0}, parameter_units={"a/b": "m"}, parameter_free={"a/b": False}),
+     r"Result\.parameters: key 'a/b' is not allowed"),
+])
+def test_validate_declared_outputs_and_parameters(changes, message):
+    with pytest.raises(ValueError, match=message):
+        make_result(**changed_declared(**changes)).validate()
+
+
+def test_declared_fields_are_normalized():
+    r = make_result(outputs={"crank_angle": [0, 1, 2]}, output_units={"crank_angle": "rad"},
+                    output_dims={"crank_angle": ("node",)}, output_labels={}, output_descriptions={},
+                    parameters={"crank_length": 1}, parameter_units={"crank_length": "m"},
+                    parameter_free={"crank_length": np.int8(1)}, parameter_descriptions={},
+                    reports=("jump",), n=3, n_intervals=2)
+    r.validate()
+    assert r.outputs["crank_angle"].dtype == np.float64
+    assert r.output_dims == {"crank_angle": ["node"]} and r.reports == ["jump"]
+    assert r.parameters == {"crank_length": 1.0} and type(r.parameters["crank_length"]) is float
+    assert r.parameter_free["crank_length"] is True
+    assert r.output_descriptions == {"crank_angle": ""} and r.parameter_descriptions == {"crank_length": ""}
+
+
+def test_results_without_declared_fields_still_valid():
+    r = make_result(outputs={}, output_units={}, output_dims={}, output_labels={}, output_descriptions={},
+                    parameters={}, parameter_units={}, parameter_free={}, parameter_descriptions={}, reports=[])
+    assert r.validate() is r and r.outputs == {} and r.reports == []
 
 
 def test_units_from_model_per_joint_type():
@@ -187,6 +280,70 @@ def test_rnea_recheck_from_file(tmp_path):
     # a wrong model (other gravity) is detected by the same check
     model2.gravity.linear = np.array([0.0, 0.0, -1.62])
     assert max(np.abs(pin.rnea(model2, data2, q[k], v[k], a[k]) - tau[k]).max() for k in range(len(q))) > 1e-3
+
+
+def test_round_trip_declared_outputs_parameters_reports(tmp_path):
+    r = make_result()
+    path = tmp_path / "declared.h5"
+    write_result(path, r)
+    back = read_result(path)
+    assert_results_equal(r, back)
+    assert back.outputs["segment_force"].shape == (9, 2, 3) and back.outputs["activation"].shape == (9, 0)
+    assert np.isnan(back.outputs["loop_drift_foot"][0]).all()
+    assert back.output_labels["metabolic_power"] == MUSCLES and "crank_angle" not in back.output_labels
+    assert back.output_descriptions["loop_drift_foot"] == ""
+    assert back.parameter_free == {"crank_length": False, "seat_height": True}
+    assert back.reports == ["jump", "pedaling"]
+    with h5py.File(path, "r") as f:  # the layout seen without iid_pin
+        power = f["/outputs/metabolic_power"]
+        assert power.shape == (9, 3) and power.attrs["unit"] == "W"
+        assert power.attrs["dims"] == "node x muscle" and list(power.attrs["labels"]) == MUSCLES
+        assert f["/outputs/segment_force"].attrs["dims"] == "node x segment x xyz"
+        assert "labels" not in f["/outputs/crank_angle"].attrs
+        assert f["/outputs/loop_drift_foot"].attrs["description"] == "(no description given)"
+        seat = f["/parameters/seat_height"]
+        assert seat.shape == () and seat[()] == 0.71 and seat.attrs["unit"] == "m"
+        assert seat.attrs["free"] == 1 and f["/parameters/crank_length"].attrs["free"] == 0
+        assert list(f["/problem/reports"].asstr()[()]) == ["jump", "pedaling"]
+
+
+def test_round_trip_large_declared_output_is_compressed(tmp_path):
+    n = 1500  # 1500 x 3 = 4500 values -> gzip
+    r = make_result(n=n, seed=2)
+    write_result(tmp_path / "big.h5", r)
+    with h5py.File(tmp_path / "big.h5") as f:
+        assert f["/outputs/metabolic_power"].compression == "gzip"
+    assert_results_equal(r, read_result(tmp_path / "big.h5"))
+
+
+def as_version_1_0(path):
+    """Turn a file written now into what schema 1.0 wrote: no outputs, parameters or reports."""
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = "1.0"
+        for key in ("/outputs", "/parameters", "/problem/reports"):
+            del f[key]
+
+
+def test_read_version_1_0_file(tmp_path):
+    path = tmp_path / "old.h5"
+    r = make_result()
+    write_result(path, r)
+    as_version_1_0(path)
+    back = read_result(path)
+    assert back.outputs == {} and back.parameters == {} and back.reports == []
+    empty = {name: {} for name in declared_fields(9, np.random.default_rng(0))} | {"reports": []}
+    assert_results_equal(dataclasses.replace(r, **empty), back)
+
+
+@pytest.mark.parametrize("key", ["/outputs", "/parameters", "/problem/reports"])
+def test_version_1_1_file_needs_the_new_groups(tmp_path, key):
+    path = tmp_path / "cut.h5"
+    write_result(path, make_result())
+    with h5py.File(path, "a") as f:
+        del f[key]
+    with pytest.raises(UserError, match=key) as info:
+        read_result(path)
+    assert info.value.key == key
 
 
 # ---------------------------------------------------------------------------- atomicity
@@ -296,11 +453,12 @@ def test_read_schema_versions(tmp_path):
         f.attrs["schema_version"] = "1.7"  # newer minor: additive only, still readable
         f.create_dataset("/joints/jerk", data=np.zeros((9, 5)))
     assert_results_equal(r, read_result(path))
-    with h5py.File(path, "a") as f:
-        f.attrs["schema_version"] = "2.0"
-    with pytest.raises(UserError, match="newer") as info:
-        read_result(path)
-    assert info.value.key == "schema_version" and "v.h5" in str(info.value)
+    for future in ("2.0", "2"):
+        with h5py.File(path, "a") as f:
+            f.attrs["schema_version"] = future
+        with pytest.raises(UserError, match="newer") as info:
+            read_result(path)
+        assert info.value.key == "schema_version" and "v.h5" in str(info.value)
 
 
 @pytest.mark.parametrize("dataset", ["/joints/v", "/contact/cop", "/solver/iterations", "/problem/text"])

@@ -14,12 +14,13 @@ from iid_pin.io.atomic import atomic_path
 from iid_pin.result import Result
 
 SCHEMA = "iid_pin.result"
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 #: Files with this major version can be read (any minor: minor versions only add things).
 SUPPORTED_MAJOR = 1
 
 _COMPRESS_MIN_SIZE = 4096  # arrays with at least this many elements are gzip-compressed
 _SUBJECT_UNITS = {"height": "m", "mass": "kg"}
+_NO_DESCRIPTION = "(no description given)"  # description attribute of an output/parameter the problem left bare
 
 
 # ====================================================================== writing
@@ -65,6 +66,7 @@ def _write_all(f: h5py.File, r: Result) -> None:
     g = _group(f, "problem")
     _string(g, "text", r.problem_text, "the problem file's text, verbatim")
     _string(g, "path", r.problem_path, "path of the problem file")
+    _strings(g, "reports", r.reports, "summary reports the problem selected")
 
     g = _group(f, "model")
     _string(g, "urdf_path", r.model_path, "path of the URDF model (muscles inside it)")
@@ -118,6 +120,19 @@ def _write_all(f: h5py.File, r: Result) -> None:
 
     g = _group(f, "summary")
     _scalar_dict(g, r.summary, r.summary_units, "headline number")
+
+    g = _group(f, "outputs")
+    for key, data in r.outputs.items():
+        description = r.output_descriptions[key] or _NO_DESCRIPTION
+        _array(g, key, data, r.output_units[key], description, " x ".join(r.output_dims[key]))
+        if key in r.output_labels:
+            g[key].attrs.create("labels", np.array(r.output_labels[key], dtype=object),
+                                dtype=h5py.string_dtype("utf-8"))
+
+    g = _group(f, "parameters")
+    for key, value in r.parameters.items():
+        _scalar(g, key, value, r.parameter_units[key], r.parameter_descriptions[key] or _NO_DESCRIPTION)
+        g[key].attrs["free"] = np.int8(r.parameter_free[key])
 
 
 def _group(parent: h5py.Group, name: str) -> h5py.Group:
@@ -181,8 +196,8 @@ def read_result(path: str | os.PathLike) -> Result:
         raise UserError("not an HDF5 file (expected an iid_pin result .h5)", file=name)
     try:
         with h5py.File(source, "r") as f:
-            _check_schema(f, name)
-            result = _read_all(f, name)
+            minor = _check_schema(f, name)
+            result = _read_all(f, name, minor)
     except UserError:
         raise
     except (OSError, KeyError, ValueError, TypeError) as exc:
@@ -193,14 +208,16 @@ def read_result(path: str | os.PathLike) -> Result:
         raise UserError(f"inconsistent result file: {exc}", file=name) from exc
 
 
-def _check_schema(f: h5py.File, name: str) -> None:
+def _check_schema(f: h5py.File, name: str) -> int:
+    """Refuse foreign files and other majors; return the file's minor version."""
     schema = _text(f.attrs.get("schema"))
     if schema != SCHEMA:
         raise UserError(f"not an iid_pin result file (root attribute schema = {schema!r}, "
                         f"expected {SCHEMA!r})", file=name, key="schema")
     version = _text(f.attrs.get("schema_version"))
+    major_text, _, minor_text = str(version).partition(".")
     try:
-        major = int(str(version).split(".")[0])
+        major, minor = int(major_text), int(minor_text or 0)
     except ValueError:
         raise UserError(f"unreadable schema_version {version!r}", file=name, key="schema_version") from None
     if major > SUPPORTED_MAJOR:
@@ -209,9 +226,10 @@ def _check_schema(f: h5py.File, name: str) -> None:
     if major < SUPPORTED_MAJOR:
         raise UserError(f"schema_version {version} is no longer supported (this iid_pin reads "
                         f"{SUPPORTED_MAJOR}.x)", file=name, key="schema_version")
+    return minor
 
 
-def _read_all(f: h5py.File, name: str) -> Result:
+def _read_all(f: h5py.File, name: str, minor: int) -> Result:
     def get(key: str) -> h5py.Dataset:
         obj = f.get(key)
         if not isinstance(obj, h5py.Dataset):
@@ -237,17 +255,16 @@ def _read_all(f: h5py.File, name: str) -> Result:
         return float(get(key)[()])
 
     def scalars(key: str) -> tuple[dict[str, float], dict[str, str]]:
-        g = group(key)
         values, units = {}, {}
-        for k, ds in g.items():
-            if not isinstance(ds, h5py.Dataset):
-                raise UserError(f"unexpected group {ds.name!r}", file=name, key=ds.name)
+        for k, ds in _datasets(group(key), name):
             values[k] = float(ds[()])
             units[k] = _text(ds.attrs.get("unit", ""))
         return values, units
 
     q_units = strings("/joints/q_units") if "q_units" in group("/joints") else None
     summary, summary_units = scalars("/summary")
+    declared = _read_declared(group, name) if minor >= 1 else {}  # 1.0 files have none
+    reports = strings("/problem/reports") if minor >= 1 else []
     return Result(
         time=array("/time/t"),
         joint_names=strings("/joints/names"),
@@ -289,7 +306,41 @@ def _read_all(f: h5py.File, name: str) -> Result:
         subject=scalars("/model/subject")[0],
         gravity=array("/model/gravity"),
         notes=_text(f.attrs.get("notes", "")),
+        reports=reports,
+        **declared,
     )
+
+
+def _read_declared(group, name: str) -> dict:
+    """The /outputs and /parameters groups (schema 1.1) as Result keyword arguments."""
+    out: dict[str, dict] = {k: {} for k in ("outputs", "output_units", "output_dims", "output_labels",
+                                           "output_descriptions", "parameters", "parameter_units",
+                                           "parameter_free", "parameter_descriptions")}
+    for key, ds in _datasets(group("/outputs"), name):
+        out["outputs"][key] = np.asarray(ds[()], dtype=np.float64)
+        out["output_units"][key] = _text(ds.attrs["unit"])
+        out["output_dims"][key] = _text(ds.attrs["dims"]).split(" x ")
+        out["output_descriptions"][key] = _description(ds)
+        if "labels" in ds.attrs:
+            out["output_labels"][key] = [_text(s) for s in ds.attrs["labels"]]
+    for key, ds in _datasets(group("/parameters"), name):
+        out["parameters"][key] = float(ds[()])
+        out["parameter_units"][key] = _text(ds.attrs["unit"])
+        out["parameter_free"][key] = bool(ds.attrs["free"])
+        out["parameter_descriptions"][key] = _description(ds)
+    return out
+
+
+def _datasets(g: h5py.Group, name: str):
+    for key, ds in g.items():
+        if not isinstance(ds, h5py.Dataset):
+            raise UserError(f"unexpected group {ds.name!r}", file=name, key=ds.name)
+        yield key, ds
+
+
+def _description(ds: h5py.Dataset) -> str:
+    text = _text(ds.attrs.get("description", ""))
+    return "" if text == _NO_DESCRIPTION else text
 
 
 def _text(value) -> str | None:
