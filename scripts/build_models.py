@@ -4,7 +4,7 @@
     python scripts/build_models.py                       # the OpenSim model's own size
     python scripts/build_models.py --height 1.80 --mass 75 --out-dir /tmp/subject
 
-The logic lives in iid_pin.model.build_jumper; this is only the command line.
+The logic lives in iid_pin.model.builders.jumper; this is only the command line.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 from iid_pin.errors import UserError
-from iid_pin.model.build_jumper import build_urdf
+from iid_pin.model.builders.jumper import build_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from iid_pin.errors import UserError
-from iid_pin.model import build_jumper
+from iid_pin.model.builders import jumper
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import (active_force_length, force_velocity, load_muscles, passive_force_length,
                                    path_length, strength)
@@ -64,7 +64,7 @@ def _moment_arms(human, q):
 
 def test_urdfs_regenerate_identically(tmp_path):
     for name, arms in (("svj", False), ("svja", True)):
-        text = build_jumper.build_urdf(SOURCES / "2D_gait.osim", SOURCES / "arm26.osim", with_arms=arms)
+        text = jumper.build_urdf(SOURCES / "2D_gait.osim", SOURCES / "arm26.osim", with_arms=arms)
         assert text == (URDF / f"{name}.urdf").read_text(), f"{name}.urdf differs from a fresh build: rerun scripts/build_models.py"
 
 
@@ -263,7 +263,7 @@ def test_scaling_doubles_lengths_and_sets_the_mass(svja):
         n1 = float(strength(b, path_length(b, lp1), 0.0)) / b.max_isometric_force
         assert n1 == pytest.approx(n0, rel=1e-9)
     # the build script's --height/--mass gives the same model as scaling in memory
-    text = build_jumper.build_urdf(SOURCES / "2D_gait.osim", SOURCES / "arm26.osim", with_arms=True,
+    text = jumper.build_urdf(SOURCES / "2D_gait.osim", SOURCES / "arm26.osim", with_arms=True,
                                    height=2 * ref["height"], mass=1.5 * ref["mass"])
     root = ET.fromstring(text)
     assert float(root.find("iid_reference").get("height")) == pytest.approx(2 * ref["height"])
@@ -297,3 +297,15 @@ def test_strength_curves():
     assert np.all(values <= 1.9 * m.max_isometric_force)
     grad = ca.Function("g", [lmt, vmt], [ca.gradient(strength(m, lmt, vmt), ca.vertcat(lmt, vmt))])
     assert np.all(np.isfinite(np.array([grad(l, v).full().ravel() for l, v in grid])))
+
+
+def test_solve_path_does_not_import_the_builders():
+    """The builders are offline tools: solving must not import them (fresh interpreter, clean sys.modules)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, iid_pin.problem.solve; "
+            "print([m for m in sys.modules if 'builders' in m or 'build_jumper' in m])")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip().splitlines()[-1] == "[]"

@@ -1,6 +1,6 @@
 """Build the squat-jump models urdf/svj.urdf and urdf/svja.urdf from OpenSim models.
 
-Sources (parsed with xml.etree, OpenSim is not needed to build):
+Sources (read by iid_pin.model.opensim, OpenSim is not needed to build):
 
 - ``2D_gait.osim`` (opensim-core, Apache-2.0): segments, masses, inertias, joint centres, joint
   ranges and the 9 DeGrooteFregly2016 muscles of the right leg;
@@ -30,7 +30,6 @@ forces are doubled, their lengths are not.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -40,6 +39,7 @@ import numpy as np
 from iid_pin.errors import UserError
 from iid_pin.model.anthropometry import ScaleFactors, scale_factors
 from iid_pin.model.muscles import Muscle, PathPoint
+from iid_pin.model.opensim import OsimJoint, OsimModel, OsimMuscle, OsimPathPoint, moving_point_at_knot, parse_osim
 
 # OpenSim (x fwd, y up, z right) -> ours (x fwd, y left, z up)
 C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -116,146 +116,6 @@ LEG_PATH_APPROXIMATION = {
 }
 LEG_MUSCLES = ("glut_max", "iliopsoas", "hamstrings", "rect_fem", "vasti", "bifemsh", "gastroc", "soleus", "tib_ant")
 ARM_MUSCLES = ("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA")
-
-
-# ----------------------------------------------------------------------------------------------
-# OpenSim parsing
-# ----------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class OsimBody:
-    name: str
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray  # 3x3 about the COM, body axes
-
-
-@dataclass(frozen=True)
-class OsimJoint:
-    name: str
-    parent: str
-    child: str
-    parent_offset: np.ndarray  # joint centre in the parent body frame
-    child_offset: np.ndarray  # joint centre in the child body frame
-    axis: np.ndarray  # rotation axis (parent frame); z for PinJoint
-    coordinates: tuple  # ((name, lo, hi), ...)
-
-
-@dataclass(frozen=True)
-class OsimPathPoint:
-    name: str
-    body: str
-    location: np.ndarray
-    kind: str  # "fixed" | "conditional" | "moving"
-    spline: dict = field(default_factory=dict)  # axis -> (x knots, y values, scale) for moving points
-
-
-@dataclass(frozen=True)
-class OsimMuscle:
-    name: str
-    points: tuple
-    max_isometric_force: float
-    optimal_fiber_length: float
-    tendon_slack_length: float
-    pennation_angle: float
-    max_contraction_velocity: float
-
-
-@dataclass(frozen=True)
-class OsimModel:
-    path: str
-    bodies: dict
-    joints: dict
-    muscles: dict
-    spheres: dict  # name -> (body, location, radius)
-
-
-def _vec(text: str | None, where: str, path: str) -> np.ndarray:
-    try:
-        v = np.array([float(t) for t in (text or "").split()])
-    except ValueError as exc:
-        raise UserError(f"non-numeric value {text!r}", file=path, key=where) from exc
-    if not np.all(np.isfinite(v)):
-        raise UserError(f"non-finite value {text!r}", file=path, key=where)
-    return v
-
-
-def _body_name(socket: str) -> str:
-    return socket.rstrip("/").split("/")[-1]
-
-
-def parse_osim(path: str | Path) -> OsimModel:
-    """Read bodies, pin/custom joints, path-point muscles and contact spheres of an OpenSim 4 model."""
-    path = str(path)
-    if not Path(path).is_file():
-        raise UserError("OpenSim model file not found", file=path)
-    model = ET.parse(path).getroot().find("Model")
-    if model is None:
-        raise UserError("no <Model> element", file=path)
-    bodies = {}
-    for b in model.find("BodySet/objects"):
-        inertia = _vec(b.findtext("inertia"), f"body {b.get('name')}", path)
-        ixx, iyy, izz, ixy, ixz, iyz = inertia
-        bodies[b.get("name")] = OsimBody(
-            name=b.get("name"),
-            mass=float(b.findtext("mass")),
-            com=_vec(b.findtext("mass_center"), f"body {b.get('name')}", path),
-            inertia=np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]),
-        )
-    joints = {}
-    for j in model.find("JointSet/objects"):
-        frames = {}
-        for f in j.findall("frames/PhysicalOffsetFrame"):
-            if np.any(_vec(f.findtext("orientation"), f"joint {j.get('name')}", path) != 0.0):
-                raise UserError("rotated joint frames are not supported", file=path, key=f"joint {j.get('name')}")
-            frames[f.get("name")] = (
-                _body_name(f.findtext("socket_parent")),
-                _vec(f.findtext("translation"), f"joint {j.get('name')}", path),
-            )
-        parent = frames[j.findtext("socket_parent_frame")]
-        child = frames[j.findtext("socket_child_frame")]
-        axis = np.array([0.0, 0.0, 1.0])
-        for ta in j.iter("TransformAxis"):
-            if ta.get("name") == "rotation1":
-                axis = _vec(ta.findtext("axis"), f"joint {j.get('name')}", path)
-        coords = tuple(
-            (c.get("name"), *(_vec(c.findtext("range"), f"coordinate {c.get('name')}", path)))
-            for c in j.iter("Coordinate")
-        )
-        joints[j.get("name")] = OsimJoint(j.get("name"), parent[0], child[0], parent[1], child[1], axis, coords)
-    muscles = {}
-    forces = list(model.find("ForceSet/objects") or []) + list(model.find("components") or [])
-    for m in forces:
-        pps = m.find("GeometryPath/PathPointSet/objects")
-        if pps is None:
-            continue
-        points = []
-        for p in pps:
-            kind = {"PathPoint": "fixed", "ConditionalPathPoint": "conditional", "MovingPathPoint": "moving"}.get(p.tag)
-            if kind is None:
-                raise UserError(f"unsupported path point type {p.tag}", file=path, key=f"muscle {m.get('name')}")
-            spline = {}
-            for ax in ("x", "y", "z"):
-                node = p.find(f"{ax}_location")
-                if node is not None:
-                    sp = node.find(".//SimmSpline")
-                    scale = float(node.findtext(".//scale") or 1.0)
-                    spline[ax] = (_vec(sp.findtext("x"), p.get("name"), path), _vec(sp.findtext("y"), p.get("name"), path), scale)
-            points.append(OsimPathPoint(p.get("name"), _body_name(p.findtext("socket_parent_frame")),
-                                        _vec(p.findtext("location"), p.get("name"), path), kind, spline))
-        muscles[m.get("name")] = OsimMuscle(
-            name=m.get("name"),
-            points=tuple(points),
-            max_isometric_force=float(m.findtext("max_isometric_force")),
-            optimal_fiber_length=float(m.findtext("optimal_fiber_length")),
-            tendon_slack_length=float(m.findtext("tendon_slack_length")),
-            pennation_angle=float(m.findtext("pennation_angle_at_optimal")),
-            max_contraction_velocity=float(m.findtext("max_contraction_velocity")),
-        )
-    spheres = {}
-    for s in model.iter("ContactSphere"):
-        spheres[s.get("name")] = (_body_name(s.findtext("socket_frame")), _vec(s.findtext("location"), s.get("name"), path),
-                                  float(s.findtext("radius")))
-    return OsimModel(path, bodies, joints, muscles, spheres)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -361,21 +221,6 @@ def _sagittal(v: np.ndarray) -> np.ndarray:
     return np.array([v[0], v[1], 0.0])
 
 
-def _spline_knot(point: OsimPathPoint, knot: float) -> np.ndarray:
-    """A MovingPathPoint's location at one of its spline knots (exact: no interpolation needed)."""
-    out = point.location.copy()
-    for i, ax in enumerate("xyz"):
-        if ax in point.spline:
-            xs, ys, scale = point.spline[ax]
-            k = int(np.argmin(np.abs(xs - knot)))
-            if abs(xs[k] - knot) > 1e-4:
-                # two-knot (constant) splines: the value is the same everywhere
-                if not np.allclose(ys, ys[0]):
-                    raise UserError(f"{knot} is not a knot of {point.name}", key=point.name)
-            out[i] = ys[k] * scale
-    return out
-
-
 def _rot_z(q: float) -> np.ndarray:
     c, s = math.cos(q), math.sin(q)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -392,13 +237,7 @@ def _fit_moving_point(gait: OsimModel, om: OsimMuscle, moving: OsimPathPoint, lo
 
     knee = gait.joints["knee_r"].parent_offset
     hip = gait.joints["hip_r"].parent_offset
-    node = {p.name: p for p in om.points}
-    root = ET.parse(gait.path).getroot()
-    ranges = {}
-    for cp in root.iter("ConditionalPathPoint"):
-        if cp.get("name") in node:
-            ranges[cp.get("name")] = _vec(cp.findtext("range"), cp.get("name"), gait.path)
-    xs = sorted(set(float(x) for x in moving.spline["x"][0] if lo - 1e-9 <= x <= hi + 1e-9))
+    xs = sorted(set(float(x) for x in moving.functions["x"].x if lo - 1e-9 <= x <= hi + 1e-9))
     knots = [xs[0]]
     for x in xs[1:]:
         if x - knots[-1] >= 0.01:
@@ -415,9 +254,9 @@ def _fit_moving_point(gait: OsimModel, om: OsimMuscle, moving: OsimPathPoint, lo
     def opensim_length(q: float) -> float:
         pts = []
         for p in om.points:
-            if p.kind == "conditional" and not (ranges[p.name][0] <= q <= ranges[p.name][1]):
+            if p.kind == "conditional" and not (p.range[0] <= q <= p.range[1]):
                 continue
-            pts.append(in_femur(p, q, _spline_knot(p, q) if p is moving else None))
+            pts.append(in_femur(p, q, moving_point_at_knot(p, q) if p is moving else None))
         return float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
 
     fixed_before = [p for p in om.points if p.kind == "fixed" and om.points.index(p) < om.points.index(moving)]
@@ -448,10 +287,18 @@ def _foot_floor(gait: OsimModel, off: dict) -> tuple[float, float, float]:
     return floor, heel[0] - heel_r, toe[0] + toe_r
 
 
+def _unrotated(model: OsimModel) -> OsimModel:
+    """``model`` if no joint frame is rotated (the construction here assumes parallel body axes at q = 0)."""
+    for j in model.joints.values():
+        if np.any(j.parent_orientation != 0.0) or np.any(j.child_orientation != 0.0):
+            raise UserError("rotated joint frames are not supported", file=model.path, key=f"joint {j.name}")
+    return model
+
+
 def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_arms: bool = False) -> JumperSpec:
     """Assemble the SVJ (``with_arms=False``) or SVJA model at the OpenSim model's own size."""
-    gait = parse_osim(gait_path)
-    arm = parse_osim(arm_path) if with_arms else None
+    gait = _unrotated(parse_osim(gait_path))
+    arm = _unrotated(parse_osim(arm_path)) if with_arms else None
     off = {s: _limb_offsets(gait, s) for s in ("r", "l")}
     floor_y, heel_x, toe_x = _foot_floor(gait, off["r"])
     knee_r, ankle_r = off["r"]["tibia_r"], off["r"]["talus_r"]
@@ -541,9 +388,9 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     y, ny = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
 
     def rng(j: OsimJoint) -> tuple[float, float]:
-        return float(j.coordinates[0][1]), float(j.coordinates[0][2])
+        return float(j.coordinates[0].lower), float(j.coordinates[0].upper)
 
-    pelvis_coords = {c[0]: (c[1], c[2]) for c in gait.joints["groundPelvis"].coordinates}
+    pelvis_coords = {c.name: (c.lower, c.upper) for c in gait.joints["groundPelvis"].coordinates}
     toe_offset = np.array([toe_x - o_foot[0], 0.0, 0.0])
     joints = [
         Joint("root_x", "prismatic", "world", "root_x_link", np.zeros(3), np.array([1.0, 0, 0]), *pelvis_coords["pelvis_tx"],
@@ -599,7 +446,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
                 pts.append(leg_point(p.body, p.location))
                 notes_m.append(f"{p.kind} point {p.name} kept as a fixed via point")
             elif rule[0] == "knot":
-                pts.append(leg_point(p.body, _spline_knot(p, rule[1])))
+                pts.append(leg_point(p.body, moving_point_at_knot(p, rule[1])))
                 notes_m.append(f"{p.kind} point {p.name} frozen at knee_angle = {rule[1]} rad")
             else:
                 pts.append(leg_point(p.body, _fit_moving_point(gait, om, p, rule[1], rule[2])))
@@ -607,7 +454,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
                                f"at the spline knots for knee_angle in [{rule[1]}, {rule[2]}]")
         muscles.append(Muscle(
             base, 2.0 * om.max_isometric_force, om.optimal_fiber_length, om.tendon_slack_length, om.pennation_angle,
-            om.max_contraction_velocity, _path(pts), f"{SOURCE_GAIT} {om.name}, force x2 (both legs)",
+            _vmax(om, gait), _path(pts), f"{SOURCE_GAIT} {om.name}, force x2 (both legs)",
             "; ".join(notes_m) or "exact (fixed path points only)",
         ))
     for base, d in TRUNK_MUSCLES.items():
@@ -633,7 +480,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
                 raise UserError("unexpected non-fixed path point", file=arm.path, key=f"muscle {name}")
             muscles.append(Muscle(
                 name, 2.0 * om.max_isometric_force, om.optimal_fiber_length, om.tendon_slack_length, om.pennation_angle,
-                om.max_contraction_velocity, _path(arm_point(p.body, p.location) for p in om.points),
+                _vmax(om, arm), _path(arm_point(p.body, p.location) for p in om.points),
                 f"{SOURCE_ARM} {name}, force x2 (both arms)", "wrap objects dropped: straight segments between the path points",
             ))
         ins = np.array(HOLZBAUR_DELT1_INSERTION_HUMERUS[0])
@@ -642,6 +489,13 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     ref_h = _reference_height(off["r"], floor_y, shoulder_torso, lumbar, hip_r, lit["winter_height_ratio"])
     total = sum(link.mass for link in links)
     return JumperSpec("svja" if with_arms else "svj", tuple(links), tuple(joints), tuple(muscles), ref_h, total, tuple(notes))
+
+
+def _vmax(om: OsimMuscle, model: OsimModel) -> float:
+    """The muscle's max contraction velocity, which this builder needs from the file."""
+    if om.max_contraction_velocity is None:
+        raise UserError("no <max_contraction_velocity>", file=model.path, key=f"muscle {om.name}")
+    return om.max_contraction_velocity
 
 
 def _shoulder_surrogate(name: str, d: dict, insertion: np.ndarray, shoulder_torso: np.ndarray) -> Muscle:
@@ -708,7 +562,7 @@ def spec_to_urdf(spec: JumperSpec, command: str = "scripts/build_models.py") -> 
     out = ['<?xml version="1.0"?>',
            f"<!-- Generated by {command} from {SOURCE_GAIT}"
            + (f" and {SOURCE_ARM}" if any(l.name == "upper_arm" for l in spec.links) else "")
-           + " and the literature tables in iid_pin/model/build_jumper.py. Do not edit by hand: rerun the script. -->",
+           + " and the literature tables in iid_pin/model/builders/jumper.py. Do not edit by hand: rerun the script. -->",
            f'<robot name="{spec.name}">',
            f'  <iid_reference height="{_f(spec.reference_height)}" mass="{_f(spec.reference_mass)}"'
            ' source="height: mean landmark height / Winter 2009 Fig. 4.1 ratio; mass: sum of link masses"/>']
