@@ -218,7 +218,7 @@ def test_infeasible_task_exit_1_with_worst_constraints(tmp_path, capsys):
 def test_reserve_torques_only_where_asked_and_reported(tmp_path):
     text = (ROOT / "problems" / "svj.toml").read_text()
     text = text.replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
-    text += '\n[reserve]\njoints = ["lumbar_extension"]\nweight = 10.0\nmax = 50.0\n'
+    text += '\n[forces.reserve_torques]\nelement = "reserve"\njoints = ["lumbar_extension"]\nweight = 10.0\nmax = 50.0\n'
     path = tmp_path / "reserve.toml"
     path.write_text(text)
     spec = load_problem(path, intervals=10)

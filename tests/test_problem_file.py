@@ -35,7 +35,7 @@ def test_bundled_problems_load():
     ('term = "jump_height"', 'term = "jump_hieght"', "objective[0].term", "did you mean 'jump_height'"),
     ("guess = 0.5", 'guess = "half"', "duration.guess", "must be a number"),
     ("min = 0.15", "min = 3.0", "duration.min", "min (3.0) > max"),
-    ("friction = 0.8", "friction = nan", "contact.foot.friction", "finite"),
+    ("friction = 0.8", "friction = nan", "forces.foot.friction", "finite"),
     ("[study]", "[studdy]", "studdy", "unknown key"),
     ("order = 4", "order = 4\nrefine_after = 1.2", "transcription.refine_after", "0.95"),
 ])
@@ -65,9 +65,9 @@ def test_cli_bad_input_exit_2_no_traceback_nothing_written(tmp_path, capsys):
 
 @pytest.mark.parametrize("old,new,key", [
     ("knee_angle = -90.0", "knee_angel = -90.0", "initial.posture_deg"),
-    ('frame = "toe"', 'frame = "tow"', "contact.foot.frame"),
+    ('frame = "toe"', 'frame = "tow"', "forces.foot.frame"),
     ("root_z = 0.0", "root_zz = 0.0", "model.fixed_joints"),
-    ('heel_rise_joint = "root_pitch"', 'heel_rise_joint = "root_pich"', "contact.foot.heel_rise_joint"),
+    ('heel_rise_joint = "root_pitch"', 'heel_rise_joint = "root_pich"', "forces.foot.heel_rise_joint"),
     ('increasing = ["knee_angle"]', 'increasing = ["knee"]', "constraint[2]"),
 ])
 def test_unknown_model_names_fail_before_solving(tmp_path, capsys, old, new, key):

@@ -4,35 +4,50 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from iid_pin.constraints.terms import CONSTRAINTS
+from iid_pin.elements import ELEMENTS
 from iid_pin.errors import UserError
-from iid_pin.objectives.terms import OBJECTIVES
+from iid_pin.goals import GOALS
 from iid_pin.problem.toml_reader import Table, read_toml, suggest
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
-from iid_pin.validation.references import reference_body_mass
 
-STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
+REPORTS = ("jump",)
+MODES = ("cost", "constraint")
 
 
 @dataclass
-class TermSpec:
-    """One objective or constraint term: its registry name, weight and parameters."""
+class GoalSpec:
+    """One goal of the problem file: its registry term, unique name, mode, weight or bounds, parameters."""
 
     term: str
+    name: str
+    mode: str
     weight: float
+    lower: float
+    upper: float
     params: dict
     key: str
 
 
 @dataclass
-class ContactSpec:
+class ElementSpec:
+    """One ``[forces.NAME]`` table: the element type and its settings (read by the element)."""
+
     name: str
-    frame: str
-    heel: str
-    toe: str
-    friction: float
-    pivot: str | None = None          # joint that lifts the heel about the toe (heel rise), if any
-    pivot_tolerance: float = 1e-4     # relaxation of pivot angle · M_y/BW = 0 (rad·m)
+    element: str
+    settings: dict
+    key: str
+
+
+@dataclass
+class ParameterSpec:
+    """A named scalar: a design variable within [lower, upper] (free) or a fixed value."""
+
+    name: str
+    value: float
+    free: bool
+    lower: float
+    upper: float
+    unit: str
 
 
 @dataclass
@@ -41,10 +56,11 @@ class ProblemSpec:
     text: str
     name: str
     description: str
+    reports: list
     urdf: Path
     fixed_joints: dict           # joint name -> value (SI: rad or m)
+    environment: list            # links that are not the person (crank, pedals, ...)
     subject: dict                # height (m), mass (kg), optional
-    strength: str
     method: str
     intervals: int
     control_points: int
@@ -57,56 +73,100 @@ class ProblemSpec:
     initial_posture: dict        # joint -> rad (from degrees in the file)
     initial_free: list
     final_guess: dict            # joint -> rad
-    contacts: list
-    objectives: list
-    constraints: list
-    reserve_joints: list
-    reserve_weight: float
-    reserve_max: float
+    elements: list               # ElementSpec
+    goals: list                  # GoalSpec, objectives and constraints in file order
+    parameters: list             # ParameterSpec
     solver: dict = field(default_factory=dict)
 
 
-def _terms(tables: list, registry: dict, kind: str) -> list:
-    terms = []
+def _goals(tables: list, default_mode: str, taken: set) -> list:
+    goals = []
     for t in tables:
-        name = t.string("term", required=True)
-        if name not in registry:
-            raise t.error("term", f"unknown {kind} {name!r}{suggest(name, registry)}; "
-                                  f"known: {', '.join(sorted(registry))}")
+        term = t.string("term", required=True)
+        if term not in GOALS:
+            raise t.error("term", f"unknown goal {term!r}{suggest(term, GOALS)}; known: {', '.join(sorted(GOALS))}")
+        goal = GOALS[term]
+        name = t.string("name", term if term not in taken else f"{term}_{len(taken)}")
+        if name in taken:
+            raise t.error("name", f"goal name {name!r} is used twice")
+        if not name.isidentifier():
+            raise t.error("name", f"goal name {name!r}: use letters, digits and underscores")
+        mode = t.string("mode", default_mode if default_mode in goal.modes else goal.modes[0], choices=MODES)
+        if mode not in goal.modes:
+            raise t.error("mode", f"goal {term!r} only adds constraints: it cannot be a cost")
         weight = t.number("weight", 1.0)
+        lower = t.number("lower", None)
+        upper = t.number("upper", None)
+        lower = -math.inf if lower is None else lower
+        upper = math.inf if upper is None else upper
+        enabled = t.boolean("enabled", True)
         params = {}
-        for pname, default in registry[name].params.items():
+        for pname, default in goal.params.items():
             if isinstance(default, (int, float)) and not isinstance(default, bool):
                 params[pname] = t.number(pname, default)
             else:
                 params[pname] = t.raw(pname, default)
         t.finish()
-        terms.append(TermSpec(name, weight, params, t.key))
-    return terms
+        if mode == "constraint" and goal.modes == ("cost", "constraint") and not (math.isfinite(lower)
+                                                                                or math.isfinite(upper)):
+            raise t.error("mode", f"goal {term!r} as a constraint needs lower and/or upper")
+        taken.add(name)
+        if enabled:
+            goals.append(GoalSpec(term, name, mode, weight, lower, upper, params, t.key))
+    return goals
+
+
+def _elements(root: Table) -> list:
+    forces = root.table("forces")
+    specs = []
+    for name in list(forces.data):
+        t = forces.table(name)
+        if not name.isidentifier():
+            raise forces.error(name, "element names use letters, digits and underscores")
+        kind = t.string("element", required=True)
+        if kind not in ELEMENTS:
+            raise t.error("element", f"unknown force element {kind!r}{suggest(kind, ELEMENTS)}; "
+                                     f"known: {', '.join(sorted(ELEMENTS))}")
+        settings = ELEMENTS[kind].read(t)
+        t.finish()
+        specs.append(ElementSpec(name, kind, settings, t.key))
+    forces.finish()
+    return specs
+
+
+def _parameters(root: Table) -> list:
+    table = root.table("parameters")
+    specs = []
+    for name in list(table.data):
+        t = table.table(name)
+        if not name.isidentifier():
+            raise table.error(name, "parameter names use letters, digits and underscores")
+        free = t.boolean("free", False)
+        lower = t.number("lower", None)
+        upper = t.number("upper", None)
+        value = t.number("value", None)
+        unit = t.string("unit", "")
+        t.finish()
+        if free:
+            if lower is None or upper is None:
+                raise t.error("lower" if lower is None else "upper", "a free parameter needs lower and upper bounds")
+            if lower > upper:
+                raise t.error("lower", f"lower ({lower}) > upper ({upper})")
+            value = 0.5 * (lower + upper) if value is None else value
+            if not lower <= value <= upper:
+                raise t.error("value", f"the guess {value} lies outside [lower, upper] = [{lower}, {upper}]")
+        elif value is None:
+            raise t.error("value", "a fixed parameter needs a value (or free = true with bounds)")
+        specs.append(ParameterSpec(name, value, free, lower if free else value, upper if free else value, unit))
+    table.finish()
+    return specs
 
 
 def _degrees(mapping: dict) -> dict:
     return {k: math.radians(v) for k, v in mapping.items()}
 
 
-def load_problem(path, intervals: int | None = None, method: str | None = None) -> ProblemSpec:
-    """Read and check a problem file; ``intervals`` and ``method`` override the file's transcription."""
-    path = Path(path)
-    data, text = read_toml(path)
-    root = Table(data, path, "")
-
-    study = root.table("study")
-    name = study.string("name", path.stem)
-    description = study.string("description", "")
-    study.finish()
-
-    model = root.table("model", required=True)
-    urdf = (path.parent / model.string("urdf", required=True)).resolve()
-    if not urdf.is_file():
-        raise model.error("urdf", f"model file not found: {urdf}")
-    fixed = model.number_map("fixed_joints")
-    model.finish()
-
+def _subject(root: Table, path: Path) -> dict:
     subject_t = root.table("subject")
     subject = {}
     for key, low, high in (("height", 0.5, 2.5), ("mass", 10.0, 250.0)):
@@ -118,13 +178,38 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
     if weigh_on is not None:
         if "mass" in subject:
             raise subject_t.error("mass_from_reference", "give either mass or mass_from_reference, not both")
+        from iid_pin.validation.references import reference_body_mass   # only problems that weigh on a file
+
         reference = weigh_on if "/" in weigh_on and not (path.parent / weigh_on).exists() \
             else str(path.parent / weigh_on)
         subject["mass"] = reference_body_mass(reference)
+    return subject
 
-    muscles = root.table("muscles")
-    strength = muscles.string("strength", "hill_rigid_tendon", choices=STRENGTH_MODELS)
-    muscles.finish()
+
+def load_problem(path, intervals: int | None = None, method: str | None = None) -> ProblemSpec:
+    """Read and check a problem file; ``intervals`` and ``method`` override the file's transcription."""
+    path = Path(path)
+    data, text = read_toml(path)
+    root = Table(data, path, "")
+
+    study = root.table("study")
+    name = study.string("name", path.stem)
+    description = study.string("description", "")
+    reports = study.string_list("reports")
+    for report in reports:
+        if report not in REPORTS:
+            raise study.error("reports", f"unknown report {report!r}{suggest(report, REPORTS)}; "
+                                         f"known: {', '.join(REPORTS)}")
+    study.finish()
+
+    model = root.table("model", required=True)
+    urdf = (path.parent / model.string("urdf", required=True)).resolve()
+    if not urdf.is_file():
+        raise model.error("urdf", f"model file not found: {urdf}")
+    fixed = model.number_map("fixed_joints")
+    environment = model.string_list("environment")
+    model.finish()
+    subject = _subject(root, path)
 
     tr = root.table("transcription")
     file_method = tr.string("method", "hermite_simpson", choices=TRANSCRIPTIONS)
@@ -161,26 +246,12 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
     final_posture = _degrees(final.number_map("posture_deg"))
     final.finish()
 
-    contacts = []
-    contact_root = root.table("contact")
-    for cname in list(contact_root.data):
-        c = contact_root.table(cname)
-        contacts.append(ContactSpec(cname, c.string("frame", required=True), c.string("heel", required=True),
-                                    c.string("toe", required=True), c.number("friction", 0.8, low=0.0),
-                                    c.string("heel_rise_joint"), c.number("heel_rise_tolerance", 1e-4, low=0.0)))
-        c.finish()
-    contact_root.finish()
-
-    objectives = _terms(root.tables("objective"), OBJECTIVES, "objective")
-    if not objectives:
-        raise UserError("needs at least one [[objective]]", file=path, key="objective")
-    constraints = _terms(root.tables("constraint"), CONSTRAINTS, "constraint")
-
-    reserve = root.table("reserve")
-    reserve_joints = reserve.string_list("joints")
-    reserve_weight = reserve.number("weight", 1.0, low=0.0)
-    reserve_max = reserve.number("max", 1000.0, low=0.0)
-    reserve.finish()
+    elements = _elements(root)
+    parameters = _parameters(root)
+    taken: set = set()
+    goals = _goals(root.tables("objective"), "cost", taken) + _goals(root.tables("constraint"), "constraint", taken)
+    if not any(g.mode == "cost" for g in goals):
+        raise UserError("needs at least one [[objective]] in cost mode", file=path, key="objective")
 
     sol = root.table("solver")
     solver = {
@@ -195,11 +266,10 @@ def load_problem(path, intervals: int | None = None, method: str | None = None) 
     root.finish()
 
     return ProblemSpec(
-        path=path, text=text, name=name, description=description, urdf=urdf, fixed_joints=fixed,
-        subject=subject, strength=strength, method=method or file_method,
+        path=path, text=text, name=name, description=description, reports=reports, urdf=urdf,
+        fixed_joints=fixed, environment=environment, subject=subject, method=method or file_method,
         intervals=intervals or file_intervals, control_points=control_points, spline_order=order,
         refine_after=refine_after, refine_factor=refine_factor,
         duration_guess=d_guess, duration_min=d_min, duration_max=d_max, initial_posture=posture,
-        initial_free=free, final_guess=final_posture, contacts=contacts, objectives=objectives,
-        constraints=constraints, reserve_joints=reserve_joints, reserve_weight=reserve_weight,
-        reserve_max=reserve_max, solver=solver)
+        initial_free=free, final_guess=final_posture, elements=elements, goals=goals, parameters=parameters,
+        solver=solver)

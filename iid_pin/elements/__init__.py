@@ -1,0 +1,12 @@
+"""Force elements, looked up by the ``element`` name of a ``[forces.NAME]`` table in a problem file."""
+
+from iid_pin.elements.foot_contact import FootContact
+from iid_pin.elements.muscles import Muscles
+from iid_pin.elements.reserve import Reserve
+
+# each: read(table) -> settings at load time; build(name, settings, ModelContext, key) once the model is known
+ELEMENTS = {
+    "muscles": Muscles,
+    "foot_contact": FootContact,
+    "reserve": Reserve,
+}

@@ -1,0 +1,45 @@
+"""Goals: objective and constraint terms in one registry, looked up by the ``term`` of a problem file's
+``[[objective]]`` or ``[[constraint]]`` table. A goal with a value can be a cost (weight · value) or a
+constraint (lower <= value <= upper), as OpenSim Moco's ``mode``; a goal without one only adds
+constraints."""
+
+from dataclasses import dataclass
+from typing import Callable
+
+from iid_pin.goals import generic
+from iid_pin.tasks import jump
+
+BOTH, CONSTRAINT_ONLY = ("cost", "constraint"), ("constraint",)
+
+
+@dataclass(frozen=True)
+class Goal:
+    function: Callable
+    params: dict                  # parameter name -> default
+    modes: tuple = BOTH
+    releases_final_acceleration: bool = False   # the final point is an instant (take-off): see collocation.py
+
+    @property
+    def doc(self) -> str:
+        return self.function.__doc__ or ""
+
+
+_MUSCLE = {"muscles": None, "normalize": "strength"}
+
+GOALS = {
+    "muscle_activity": Goal(generic.muscle_activity, {"p": 2.0, "q": 2.0, **_MUSCLE}),
+    "muscle_effort": Goal(generic.muscle_effort, {"p": 2.0, **_MUSCLE}),
+    "max_max": Goal(generic.max_max, {"upper_bound": 10.0, **_MUSCLE}),
+    "acceleration_smoothing": Goal(generic.acceleration_smoothing, {}),
+    "duration": Goal(generic.duration, {}),
+    "static_start": Goal(generic.static_start, {}, CONSTRAINT_ONLY),
+    "final_rest": Goal(generic.final_rest, {}, CONSTRAINT_ONLY),
+    "monotonic": Goal(generic.monotonic, {"increasing": [], "decreasing": []}, CONSTRAINT_ONLY),
+    # time constants: De Groote et al. 2016 (Ann Biomed Eng 44:2922), OpenSim DeGrooteFregly2016Muscle defaults
+    "activation_dynamics": Goal(generic.activation_dynamics,
+                                {"activation_time": 0.015, "deactivation_time": 0.060, "muscles": None},
+                                CONSTRAINT_ONLY),
+    "jump_height": Goal(jump.jump_height, {}),
+    "no_countermovement": Goal(jump.no_countermovement, {}, CONSTRAINT_ONLY),
+    "takeoff": Goal(jump.takeoff, {"contact": None}, CONSTRAINT_ONLY, releases_final_acceleration=True),
+}

@@ -1,0 +1,34 @@
+"""Environment bodies (crank, pedals, handle): bodies of the same Pinocchio model that are not the person,
+left out of body weight and the centre of mass."""
+
+import numpy as np
+import pinocchio as pin
+
+from iid_pin.errors import UserError
+from iid_pin.problem.toml_reader import suggest
+
+
+def environment_joints(model: pin.Model, links: list, file=None, key: str = "model.environment") -> list:
+    """Indices of the joints that carry the listed links. Each such joint may carry environment links
+    only: a crank welded to a human body would merge its inertia into the person's."""
+    bodies = {f.name: f for f in model.frames if f.type == pin.FrameType.BODY}
+    joints = set()
+    for link in links:
+        if link not in bodies:
+            raise UserError(f"no link {link!r} in the model{suggest(link, bodies)}", file=file, key=key)
+        joints.add(int(bodies[link].parentJoint))
+    for name, frame in bodies.items():
+        if int(frame.parentJoint) in joints and name not in links and frame.parentJoint != 0:
+            raise UserError(f"link {name!r} moves with environment link(s) on joint "
+                            f"{model.names[frame.parentJoint]!r}: list it too, or join the environment body "
+                            f"to the person by a moving joint", file=file, key=key)
+    joints.discard(0)
+    return sorted(joints)
+
+
+def person_model(model: pin.Model, env_joints: list) -> pin.Model:
+    """A copy whose environment bodies have no mass: its centre of mass and mass are the person's."""
+    person = pin.Model(model)
+    for j in env_joints:
+        person.inertias[j] = pin.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
+    return person

@@ -1,0 +1,57 @@
+"""The squat jump: its criterion, take-off, no countermovement, and the jump summary report."""
+
+import numpy as np
+
+
+def jump_height(ctx, params):
+    """−(Y_COM + V_COM²/2g) at the final point: the seed's criterion, as a cost to minimize (m)."""
+    com, com_velocity = ctx.output("com"), ctx.output("com_velocity")
+    return -(com[2, -1] + com_velocity[2, -1] ** 2 / (2 * ctx.gravity))
+
+
+def takeoff(ctx, params):
+    """Leave the ground at the final time: the contact's normal force reaches zero, COM rising.
+
+    Muscle forces may change at once, so at the take-off instant inverse dynamics admits huge
+    accelerations (the body is unloaded but the foot still held). That instant has no effect on the
+    motion: the transcription integrates the last interval with the acceleration of the point before T
+    (see collocation.py), and the final acceleration enters inverse dynamics at T only."""
+    contact = ctx.element("contact", params.get("contact"))
+    force = ctx.output(f"{contact.name}_force")
+    ctx.constraint("takeoff normal force", force[2, -1], [f"{contact.name} Fz(T)"])
+    ctx.constraint("takeoff COM rising", ctx.output("com_velocity")[2, -1], ["COM vz(T)"], 0.0, np.inf)
+
+
+def no_countermovement(ctx, params):
+    """A squat jump: the centre of mass never moves down (v_z,COM >= 0 at every point)."""
+    labels = [f"COM vz @ {t}" for t in ctx.point_labels()]
+    ctx.constraint("no countermovement", ctx.output("com_velocity")[2, :], labels, 0.0, np.inf)
+
+
+def jump_summary(result, body_weight: float, standing_com_height: float) -> tuple[dict, dict]:
+    """Push-off time, take-off COM height and vertical velocity, apex and jump height, peak vertical GRF.
+
+    Jump height is the rise of the COM above its upright-standing height: z(T) + vz(T)²/2g − z_stand."""
+    gravity = float(np.linalg.norm(result.gravity))
+    z, vz = float(result.com_position[-1, 2]), float(result.com_velocity[-1, 2])
+    apex = z + max(vz, 0.0) ** 2 / (2 * gravity)
+    force = result.contact_force
+    total_fz = force[:, :, 2].sum(axis=1) if force.size else np.zeros(result.n_nodes)
+    values = {
+        "push_off_time": float(result.time[-1]),
+        "takeoff_com_height": z,
+        "takeoff_com_vertical_velocity": vz,
+        "apex_com_height": apex,
+        "standing_com_height": standing_com_height,
+        "jump_height": apex - standing_com_height,
+        "peak_vertical_grf": float(np.max(total_fz) / body_weight),
+        "body_weight": body_weight,
+    }
+    units = {
+        "push_off_time": "s", "takeoff_com_height": "m", "takeoff_com_vertical_velocity": "m/s",
+        "apex_com_height": "m", "standing_com_height": "m", "jump_height": "m",
+        "peak_vertical_grf": "body weights", "body_weight": "N",
+    }
+    return values, units
+
+
