@@ -39,7 +39,7 @@ def run_solve(args) -> int:
     from iid_pin.problem.solve import solve_problem
     from iid_pin.problem.spec import load_problem
 
-    spec = load_problem(args.problem, intervals=args.intervals, method=args.transcription)
+    spec = load_problem(args.problem, intervals=args.intervals, method=args.transcription, overrides=args.overrides)
     if args.no_compile:
         spec.solver["compile"] = False
     out_path = Path(args.output) if args.output else Path("results") / f"{Path(args.problem).stem}.h5"
@@ -68,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("-o", "--output", help="result file (.h5); default results/<problem>.h5")
     solve.add_argument("--intervals", type=int, help="number of mesh intervals (overrides the file)")
     solve.add_argument("--transcription", help="trapezoidal | hermite_simpson | bspline (overrides the file)")
+    solve.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE",
+                       help="override a problem-file key, e.g. --set objective.jump_height.weight=2 (repeatable)")
     solve.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     solve.add_argument("--no-compile", action="store_true",
                        help="evaluate the model functions in CasADi's virtual machine (no C compile; slower)")

@@ -7,6 +7,7 @@ from pathlib import Path
 from iid_pin.elements import ELEMENTS
 from iid_pin.errors import UserError
 from iid_pin.goals import GOALS
+from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.toml_reader import Table, read_toml, suggest
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 
@@ -186,10 +187,24 @@ def _subject(root: Table, path: Path) -> dict:
     return subject
 
 
-def load_problem(path, intervals: int | None = None, method: str | None = None) -> ProblemSpec:
-    """Read and check a problem file; ``intervals`` and ``method`` override the file's transcription."""
+# --- --set overrides (iid_pin/problem/overrides.py) ---
+def load_problem(path, intervals: int | None = None, method: str | None = None, overrides=()) -> ProblemSpec:
+    """Read and check a problem file; ``intervals`` and ``method`` override the file's transcription,
+    ``overrides`` (``["table.key=value", ...]``) its keys; the text of record is then the effective problem."""
     path = Path(path)
     data, text = read_toml(path)
+    if not overrides:
+        return _check(path, data, text, intervals, method)
+    changed = apply_overrides(data, list(overrides), path)
+    try:
+        return _check(path, changed, effective_text(path, list(overrides), changed), intervals, method)
+    except UserError as exc:
+        raise blame(exc, data, list(overrides), path) from None
+# --- end --set overrides ---
+
+
+def _check(path: Path, data: dict, text: str, intervals: int | None, method: str | None) -> ProblemSpec:
+    """The strict reading of a parsed problem file into a ProblemSpec."""
     root = Table(data, path, "")
 
     study = root.table("study")
