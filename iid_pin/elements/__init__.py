@@ -1,7 +1,10 @@
 """Force elements, looked up by the ``element`` name of a ``[forces.NAME]`` table in a problem file."""
 
+from iid_pin.elements.external_load import ExternalLoad
 from iid_pin.elements.foot_contact import FootContact
+from iid_pin.elements.loop_closure import LoopClosure
 from iid_pin.elements.muscles import Muscles
+from iid_pin.elements.point_contact import PointContact
 from iid_pin.elements.reserve import Reserve
 
 # each: read(table) -> settings at load time; build(name, settings, ModelContext, key) once the model is known
@@ -9,4 +12,7 @@ ELEMENTS = {
     "muscles": Muscles,
     "foot_contact": FootContact,
     "reserve": Reserve,
+    "loop_closure": LoopClosure,
+    "point_contact": PointContact,
+    "external_load": ExternalLoad,
 }
