@@ -1,7 +1,9 @@
 """The ``iid-pin`` command: solve, validate, play, plot, bench."""
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from iid_pin.errors import UserError
@@ -45,7 +47,12 @@ def run_solve(args) -> int:
     out_path = Path(args.output) if args.output else Path("results") / f"{Path(args.problem).stem}.h5"
     if out_path.parent and not out_path.parent.exists():
         out_path.parent.mkdir(parents=True, exist_ok=True)
-    result, _ = solve_problem(spec, out=None if args.quiet else sys.stdout)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())   # Ctrl-C: stop, keep the iterate
+    try:
+        result, _ = solve_problem(spec, out=None if args.quiet else sys.stdout, stop=stop)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     write_result(out_path, result)
     _print_summary(result, out_path)
     return EXIT_OK if result.converged else EXIT_FAILED

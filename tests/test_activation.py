@@ -29,15 +29,19 @@ def _rates(result):
     return np.diff(a, axis=0) / dt, 0.5 * (a[1:] + a[:-1])
 
 
-def _solve(path):
-    return solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"), out=None)[0]
+def _solve(path, guess=None):
+    return solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"), out=None, guess=guess)
 
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
+    """(free, limited): the free problem starts from the limited optimum, which it may only improve on
+    (both are non-convex: started apart they may end in different local optima)."""
     tmp = tmp_path_factory.mktemp("activation")
     term = f'[[constraint]]\nterm = "activation_dynamics"\nactivation_time = {T_ACT}\ndeactivation_time = {T_DEACT}\n'
-    return _solve(_problem(tmp, "")), _solve(_problem(tmp, term))
+    limited, built = _solve(_problem(tmp, term))
+    free, _ = _solve(_problem(tmp, ""), guess=built.guess_at(built.last_x))
+    return free, limited
 
 
 def test_activation_rates_stay_within_first_order_dynamics(pair):

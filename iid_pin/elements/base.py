@@ -46,6 +46,7 @@ class PointOutput:
     shape: tuple = ()
     labels: list = field(default_factory=list)   # names along the last axis, if any
     description: str = ""
+    in_nlp: bool = False        # always part of the NLP's point function (else only when a goal reads it)
 
 
 @dataclass

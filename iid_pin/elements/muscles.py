@@ -78,7 +78,7 @@ class Muscles:
             PointOutput(f"{self.name}_strength", n_max if isinstance(n_max, ca.SX) else ca.SX(n_max), "N",
                         ["muscle"], (n,), self.names, "muscle strength N_i, the upper bound of f_i"),
             PointOutput(f"{self.name}_activation", activation, "1", ["muscle"], (n,), self.names,
-                        "f_i / N_i (force over strength)"),
+                        "f_i / N_i (force over strength)", in_nlp=True),
             PointOutput(f"{self.name}_length", lengths, "m", ["muscle"], (n,), self.names,
                         "musculotendon path length"),
             PointOutput(f"{self.name}_lengthening_velocity", lengthening, "m/s", ["muscle"], (n,), self.names,

@@ -73,6 +73,7 @@ class BuiltProblem:
     tau: np.ndarray
     body_weight: float
     standing_com: np.ndarray
+    last_x: np.ndarray | None = None     # the decision vector of the last solve of this build, if any
 
     def guess_at(self, x: np.ndarray) -> Guess:
         """The solution ``x`` as a Guess for another mesh of the same problem."""
@@ -260,6 +261,12 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
                       elements={e.name: e for e in elements}, gravity=g, body_weight=body_weight,
                       parameters={n: params[i] for i, n in enumerate(parameter_names)},
                       output_sizes={n: output_size(o) for n, o in pm.outputs.items()})
+    # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
+    # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
+    # through the linear solver's ordering on these non-convex problems) takes the same path.
+    for name, out in pm.outputs.items():
+        if out.in_nlp:
+            ctx.output(name)
     term_values, term_names = [], []
     for gs in spec.goals:
         ctx.key = gs.name

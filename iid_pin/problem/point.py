@@ -63,9 +63,9 @@ def assemble(elements: list, sym, person_sym, body_weight: float, parameter_name
             costs[e.name] = (e.weight, contribution.cost)
     axes = ["x", "y", "z"]
     outputs["com"] = PointOutput("com", person_sym.com(q), "m", ["xyz"], (3,), axes,
-                                 "centre of mass of the person (environment bodies left out), world frame")
+                                 "centre of mass of the person (environment bodies left out), world frame", in_nlp=True)
     outputs["com_velocity"] = PointOutput("com_velocity", person_sym.com_velocity(q, v), "m/s", ["xyz"], (3,), axes,
-                                          "centre-of-mass velocity of the person, world frame")
+                                          "centre-of-mass velocity of the person, world frame", in_nlp=True)
     for kind, tau in by_kind.items():
         outputs[f"tau_{kind}"] = PointOutput(f"tau_{kind}", tau, "N m", ["joint"], (nv,), [],
                                              f"generalized force of the {kind} elements")

@@ -7,7 +7,8 @@ import numpy as np
 from iid_pin.problem.build import BuiltProblem, build_problem
 from iid_pin.problem.spec import ProblemSpec
 from iid_pin.result import Result, file_sha256, units_from_model
-from iid_pin.solvers.ipopt import SolveOutcome, solve_nlp
+from iid_pin.errors import UserError
+from iid_pin.solvers.ipopt import IpoptSolver, SolveOutcome
 from iid_pin.tasks.jump import jump_summary
 
 FIXED_OUTPUTS = ("com", "com_velocity", "tau_muscle", "tau_contact", "tau_reserve")
@@ -104,46 +105,85 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
     return replace(result, summary=summary, summary_units=units)
 
 
+class PreparedProblem:
+    """A problem built (model, derivatives, compiled code, IPOPT instance) once and solved many times with
+    new parameter values and warm starts. ``stop``: a threading.Event that ends a running solve."""
+
+    def __init__(self, built: BuiltProblem, stop=None):
+        self.built = built
+        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, built.spec.solver, built.nlp_options, stop)
+        self.last_x = None
+
+    def bounds(self, parameters: dict | None) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx with the given parameters fixed at their values (others as the problem declares)."""
+        lbx, ubx = self.built.lbx.copy(), self.built.ubx.copy()
+        for name, value in (parameters or {}).items():
+            if name not in self.built.parameter_index:
+                known = ", ".join(self.built.parameter_index) or "(none)"
+                raise UserError(f"unknown parameter {name!r}; the problem's parameters: {known}",
+                                file=self.built.spec.path, key="parameters")
+            if not np.isfinite(value):
+                raise UserError(f"parameter {name!r} must be finite, got {value!r}", key="parameters")
+            i = self.built.parameter_index[name]
+            lbx[i] = ubx[i] = float(value)
+        return lbx, ubx
+
+    def solve(self, parameters: dict | None = None, warm_start: np.ndarray | None = None, out=None) -> Result:
+        """Solve with ``parameters`` fixed at the given values, from ``warm_start`` (a previous solution
+        vector, e.g. ``last_x``) or the built initial guess. The solution vector is kept in ``last_x``."""
+        lbx, ubx = self.bounds(parameters)
+        x0 = self.built.x0 if warm_start is None else np.asarray(warm_start, float)
+        x0 = np.clip(x0, lbx, ubx)
+        spec = self.built.spec
+        outcome = self.solver.run(x0, lbx, ubx, progress_every=spec.solver.get("print_every", 10), out=out,
+                                  warm=warm_start is not None)
+        self.last_x = self.built.last_x = outcome.x
+        return result_from_solution(self.built, outcome)
+
+
 COARSE_FACTOR = 6      # the warm-start mesh has N/6 intervals
 MIN_WARM_START = 24    # meshes finer than this are warm-started from a coarse solve
 
 
-def coarse_guess(spec: ProblemSpec, out=None):
+def coarse_guess(spec: ProblemSpec, out=None, stop=None):
     """Solve the same problem on a coarse collocation mesh, as the initial guess for the fine one
-    (mesh continuation). Returns (result, built, outcome) of the coarse solve, or Nones when the mesh is
-    too small to be worth it; the result is not converged when the coarse solve failed or was stopped."""
+    (mesh continuation). Returns (result, guess) of the coarse solve, or (None, None) when the mesh is too
+    small to be worth it; the result is not converged when the coarse solve failed or was stopped."""
     if spec.intervals < MIN_WARM_START:
-        return None, None, None
+        return None, None
     # B-spline problems start from a coarse Hermite–Simpson solve (their control points are fitted to it)
     method = "hermite_simpson" if spec.method == "bspline" else spec.method
     coarse = replace(spec, intervals=max(8, spec.intervals // COARSE_FACTOR), method=method)
-    built = build_problem(coarse)
-    outcome = solve_nlp(built.nlp, built.x0, built.lbx, built.ubx, built.lbg, built.ubg, coarse.solver,
-                        progress_every=10**9, out=None, derivatives=built.nlp_options)
+    prepared = PreparedProblem(build_problem(coarse), stop)
+    result = prepared.solve(out=None)
     if out is not None:
-        print(f"warm start: {coarse.intervals} intervals, {outcome.iterations} iterations, "
-              f"{outcome.wall_time:.1f} s, {outcome.status}", file=out, flush=True)
-    return result_from_solution(built, outcome), built, outcome
+        print(f"warm start: {coarse.intervals} intervals, {result.iterations} iterations, "
+              f"{result.wall_time:.1f} s, {result.status}", file=out, flush=True)
+    return result, prepared.built.guess_at(prepared.last_x)
 
 
-def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True) -> tuple[Result, BuiltProblem]:
+def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=None,
+                  stop=None) -> tuple[Result, BuiltProblem]:
     """Build, solve and read back one problem; the Result says whether it converged.
 
-    With ``warm_start`` a fine collocation mesh starts from the solution on a mesh six times coarser;
-    the reported wall time and iterations include both solves."""
-    coarse, coarse_built, coarse_outcome = coarse_guess(spec, out) if warm_start else (None, None, None)
-    if coarse is not None and coarse.status == "Interrupted_By_User":
-        return coarse, coarse_built           # Ctrl-C during the warm start: keep what we have
-    guess = coarse_built.guess_at(coarse_outcome.x) if coarse is not None and coarse.converged else None
+    With ``warm_start`` a fine collocation mesh starts from the solution on a mesh six times coarser (the
+    reported wall time and iterations include both solves); ``guess`` (a build.Guess) starts from a given
+    solution instead. ``stop``: a threading.Event that ends the solve at the next iteration."""
+    coarse = None
+    if guess is None and warm_start:
+        coarse, coarse_x = coarse_guess(spec, out, stop)
+        if coarse is not None and coarse.status == "Interrupted_By_User":
+            return coarse, None               # Ctrl-C during the warm start: keep what we have
+        guess = coarse_x if coarse is not None and coarse.converged else None
+        coarse = coarse if guess is not None else None
     built = build_problem(spec, guess=guess)
     if out is not None:
         n_x, n_g = built.nlp["x"].shape[0], built.nlp["g"].shape[0]
         print(f"{spec.name}: {spec.method}, {spec.intervals} intervals, {n_x} variables, "
               f"{n_g} constraints", file=out, flush=True)
-    outcome = solve_nlp(built.nlp, built.x0, built.lbx, built.ubx, built.lbg, built.ubg, spec.solver,
-                        progress_every=spec.solver.get("print_every", 10), out=out, warm=guess is not None,
-                        derivatives=built.nlp_options)
-    if guess is not None:
-        outcome = replace(outcome, iterations=outcome.iterations + coarse.iterations,
-                          wall_time=outcome.wall_time + coarse.wall_time)
-    return result_from_solution(built, outcome), built
+    prepared = PreparedProblem(built, stop)
+    result = prepared.solve(warm_start=built.x0 if guess is not None else None, out=out)
+    if coarse is not None:
+        result = replace(result, iterations=result.iterations + coarse.iterations,
+                         wall_time=result.wall_time + coarse.wall_time)
+    return result, built

@@ -1,6 +1,5 @@
-"""IPOPT through CasADi, with progress lines, Ctrl-C that stops cleanly, and the last iterate kept."""
+"""IPOPT through CasADi, with progress lines, a stop request that ends a run cleanly, and the last iterate kept."""
 
-import signal
 import time
 from dataclasses import dataclass
 
@@ -33,6 +32,7 @@ class _Progress(ca.Callback):
         self.out = out
         self.iteration = 0
         self.stop_requested = False
+        self.stop = None                 # a threading.Event set by whoever handles Ctrl-C
         self.started = time.perf_counter()
         self.construct("progress", {})
 
@@ -66,6 +66,8 @@ class _Progress(ca.Callback):
             print(f"  iter {self.iteration:5d}  objective {float(args[1]):+.6e}  "
                   f"max violation {viol:.2e}  {elapsed:6.1f} s", file=self.out, flush=True)
         self.iteration += 1
+        if self.stop is not None and self.stop.is_set():
+            self.stop_requested = True
         return [1 if self.stop_requested else 0]
 
 
@@ -80,44 +82,59 @@ WARM_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound
               "warm_start_mult_bound_push": 1e-6}
 
 
+class IpoptSolver:
+    """One IPOPT instance per NLP (and one more for warm starts), created once and run many times with
+    new bounds (parameter values) and starting points. ``stop`` (a threading.Event) ends a run at the next
+    iteration and still returns its last iterate; signal handling belongs to the caller (the CLI), so a
+    solver can run off the main thread."""
+
+    def __init__(self, nlp: dict, lbg, ubg, options: dict, derivatives: dict | None = None, stop=None):
+        self.nlp, self.options, self.derivatives = nlp, options, derivatives or {}
+        self.lbg, self.ubg = lbg, ubg
+        self.stop = stop
+        self._instances = {}
+
+    def _instance(self, warm: bool, progress_every: int, out):
+        if warm not in self._instances:
+            nx, ng = self.nlp["x"].shape[0], self.nlp["g"].shape[0]
+            progress = _Progress(nx, ng, self.lbg, self.ubg, progress_every, out)
+            ipopt_options = {
+                "print_level": 0, "sb": "yes", "max_iter": self.options.get("max_iter", 3000),
+                "tol": self.options.get("tol", 1e-8), "linear_solver": self.options.get("linear_solver", "mumps"),
+                "mu_strategy": "adaptive", "constr_viol_tol": self.options.get("tol", 1e-8),
+                **(WARM_START if warm else {}),
+            }
+            solver = ca.nlpsol("iid_pin_nlp", "ipopt", self.nlp, {
+                "ipopt": ipopt_options, "print_time": False, "iteration_callback": progress,
+                "iteration_callback_step": 1, "error_on_fail": False, **self.derivatives,
+            })
+            self._instances[warm] = (solver, progress)
+        solver, progress = self._instances[warm]
+        progress.every, progress.out = progress_every, out
+        progress.iteration, progress.started, progress.stop_requested = 0, time.perf_counter(), False
+        progress.stop = self.stop
+        return solver, progress
+
+    def run(self, x0, lbx, ubx, progress_every: int = 10, out=None, warm: bool = False) -> SolveOutcome:
+        """Solve from ``x0`` within [lbx, ubx]. ``warm``: x0 is close to the solution (a coarse-mesh or
+        previous optimum), so start with a small barrier parameter instead of IPOPT's 0.1, which would
+        first push the iterate away from active bounds."""
+        solver, progress = self._instance(warm, progress_every, out)
+        started = time.perf_counter()
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+        wall = time.perf_counter() - started
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        interrupted = progress.stop_requested
+        if interrupted:
+            status = "Interrupted_By_User"
+        return SolveOutcome(x=np.array(sol["x"]).ravel(), objective=float(sol["f"]), g=np.array(sol["g"]).ravel(),
+                            status=status, success=bool(stats.get("success", False)) and not interrupted,
+                            iterations=int(stats.get("iter_count", progress.iteration)), wall_time=wall,
+                            interrupted=interrupted)
+
+
 def solve_nlp(nlp: dict, x0, lbx, ubx, lbg, ubg, options: dict, progress_every: int = 10,
-              out=None, warm: bool = False, derivatives: dict | None = None) -> SolveOutcome:
-    """Solve with IPOPT; Ctrl-C stops at the next iteration and still returns the last iterate.
-
-    ``warm``: x0 is close to the solution (a coarse-mesh optimum), so start with a small barrier
-    parameter instead of IPOPT's 0.1, which would first push the iterate away from active bounds."""
-    nx, ng = nlp["x"].shape[0], nlp["g"].shape[0]
-    progress = _Progress(nx, ng, lbg, ubg, progress_every, out)
-    ipopt_options = {
-        "print_level": 0, "sb": "yes", "max_iter": options.get("max_iter", 3000),
-        "tol": options.get("tol", 1e-8), "linear_solver": options.get("linear_solver", "mumps"),
-        "mu_strategy": "adaptive", "constr_viol_tol": options.get("tol", 1e-8),
-        **(WARM_START if warm else {}),
-    }
-    solver = ca.nlpsol("iid_pin_nlp", "ipopt", nlp, {
-        "ipopt": ipopt_options, "print_time": False, "iteration_callback": progress,
-        "iteration_callback_step": 1, "error_on_fail": False, **(derivatives or {}),
-    })
-
-    def request_stop(signum, frame):
-        progress.stop_requested = True
-
-    previous = signal.signal(signal.SIGINT, request_stop)
-    started = time.perf_counter()
-    try:
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        x = np.array(sol["x"]).ravel()
-        f = float(sol["f"])
-        g = np.array(sol["g"]).ravel()
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    wall = time.perf_counter() - started
-    stats = solver.stats()
-    status = str(stats.get("return_status", "unknown"))
-    interrupted = progress.stop_requested
-    if interrupted:
-        status = "Interrupted_By_User"
-    return SolveOutcome(x=x, objective=f, g=g, status=status,
-                        success=bool(stats.get("success", False)) and not interrupted,
-                        iterations=int(stats.get("iter_count", progress.iteration)), wall_time=wall,
-                        interrupted=interrupted)
+              out=None, warm: bool = False, derivatives: dict | None = None, stop=None) -> SolveOutcome:
+    """Solve once with IPOPT (see IpoptSolver)."""
+    return IpoptSolver(nlp, lbg, ubg, options, derivatives, stop).run(x0, lbx, ubx, progress_every, out, warm)

@@ -1,0 +1,133 @@
+"""The general problem core: parameters built once and re-solved, goals that add variables or switch
+mode, environment bodies left out of the person, and bad input that names the file and key."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iid_pin.cli import main
+from iid_pin.errors import UserError
+from iid_pin.problem.build import build_problem
+from iid_pin.problem.solve import PreparedProblem, solve_problem
+from iid_pin.problem.spec import load_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+SVJ = ROOT / "problems" / "svj.toml"
+INTERVALS = 10
+
+
+def _svj(tmp_path, extra: str = "", replace: tuple = (), name: str = "variant.toml") -> Path:
+    text = SVJ.read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
+    for old, new in replace:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path = tmp_path / name
+    path.write_text(text.replace("[solver]", extra + "\n[solver]"))
+    return path
+
+
+LUMBAR_LOAD = '''
+[parameters.lumbar_moment]
+value = {value}
+unit = "N m"
+
+[forces.trunk_load]
+element = "external_load"
+joint = "lumbar_extension"
+torque = "lumbar_moment"
+'''
+
+
+def test_parameter_resolve_equals_fresh_build(tmp_path):
+    """One build, re-solved with a new parameter value, gives the fresh build's answer for that value."""
+    spec = load_problem(_svj(tmp_path, LUMBAR_LOAD.format(value=0.0)), intervals=INTERVALS, method="trapezoidal")
+    prepared = PreparedProblem(build_problem(spec))
+    first = prepared.solve()
+    assert first.converged and first.parameters == {"lumbar_moment": 0.0}
+    warm = prepared.solve(parameters={"lumbar_moment": -40.0}, warm_start=prepared.last_x)
+    again = prepared.solve(parameters={"lumbar_moment": -40.0})     # same start as a fresh build
+    fresh_spec = load_problem(_svj(tmp_path, LUMBAR_LOAD.format(value=-40.0), name="fresh.toml"),
+                              intervals=INTERVALS, method="trapezoidal")
+    fresh = PreparedProblem(build_problem(fresh_spec)).solve()
+    assert again.converged and fresh.converged
+    assert again.parameters["lumbar_moment"] == -40.0 and fresh.parameter_free == {"lumbar_moment": False}
+    assert again.objective == pytest.approx(fresh.objective, rel=1e-9)
+    np.testing.assert_allclose(again.q, fresh.q, atol=1e-7)
+    # started from the other value's optimum it may end in a neighbouring local optimum
+    assert warm.converged and warm.objective == pytest.approx(fresh.objective, rel=1e-3)
+    # a 40 N m flexing load on the trunk makes a different (worse) jump than none
+    assert again.objective > first.objective + 1e-4
+    np.testing.assert_allclose(again.outputs["trunk_load_torque"], -40.0)
+    with pytest.raises(UserError, match="unknown parameter 'lumbar'"):
+        prepared.solve(parameters={"lumbar": 1.0})
+
+
+def test_free_parameter_is_optimized_within_its_bounds(tmp_path):
+    extra = LUMBAR_LOAD.format(value=0.0).replace("value = 0.0", "free = true\nlower = -20.0\nupper = 20.0")
+    result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
+    assert result.converged and result.parameter_free == {"lumbar_moment": True}
+    # an extending moment on the trunk only helps the jump: the optimum sits on the upper bound
+    assert result.parameters["lumbar_moment"] == pytest.approx(20.0, abs=1e-5)
+
+
+def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
+    """min max_t max_i f_i/N_i with an epigraph variable: the value equals the peak of the exported
+    activations, and is below the peak of the jump that does not minimize it."""
+    goal = '\n[[objective]]\nterm = "max_max"\nname = "peak_activity"\nweight = 0.05\n'
+    path = _svj(tmp_path, goal)
+    result, built = solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"))
+    assert result.converged
+    s = built.last_x[built.goal_variable_index["peak_activity_s"]][0]
+    activation = result.muscle_force / result.muscle_strength
+    assert s == pytest.approx(activation.max(), abs=1e-6)
+    assert result.objective_terms["peak_activity"] == pytest.approx(0.05 * s, rel=1e-9)
+
+
+def test_value_goal_as_a_constraint_and_switched_off(tmp_path):
+    extra = '\n[[constraint]]\nterm = "duration"\nname = "short_push"\nupper = 0.30\n'
+    result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
+    assert result.converged and result.time[-1] <= 0.30 + 1e-6
+    assert "short_push" not in result.objective_terms
+    off = _svj(tmp_path, extra.replace('upper = 0.30', 'upper = 0.30\nenabled = false'), name="off.toml")
+    assert not any(g.name == "short_push" for g in load_problem(off).goals)
+
+
+def test_environment_bodies_left_out_of_weight_and_com(tmp_path):
+    """A massive body on its own joint, marked environment, changes neither body weight nor the COM."""
+    urdf = (ROOT / "urdf" / "svj.urdf").read_text()
+    crank = ('<link name="crank"><inertial><origin xyz="0.1 0 0"/><mass value="30"/>'
+             '<inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+             '<joint name="crank_angle" type="revolute"><parent link="foot"/><child link="crank"/>'
+             '<origin xyz="0.5 0 0.2"/><axis xyz="0 1 0"/><limit lower="-10" upper="10" effort="1" velocity="1"/>'
+             '</joint></robot>')
+    (tmp_path / "with_crank.urdf").write_text(urdf.replace("</robot>", crank))
+    plain = build_problem(load_problem(_svj(tmp_path), intervals=4, method="trapezoidal"))
+    marked = _svj(tmp_path, replace=((f'"{ROOT / "urdf" / "svj.urdf"}"', f'"{tmp_path / "with_crank.urdf"}"'),
+                                     ("fixed_joints = { root_x = 0.0, root_z = 0.0 }",
+                                      'fixed_joints = { root_x = 0.0, root_z = 0.0, crank_angle = 0.0 }\n'
+                                      'environment = ["crank"]')), name="crank.toml")
+    with_crank = build_problem(load_problem(marked, intervals=4, method="trapezoidal"))
+    assert with_crank.body_weight == pytest.approx(plain.body_weight, rel=1e-12)
+    np.testing.assert_allclose(with_crank.standing_com, plain.standing_com, atol=1e-12)
+    unmarked = marked.read_text().replace('environment = ["crank"]', "")
+    (tmp_path / "unmarked.toml").write_text(unmarked)
+    counted = build_problem(load_problem(tmp_path / "unmarked.toml", intervals=4, method="trapezoidal"))
+    assert counted.body_weight == pytest.approx(plain.body_weight + 30 * 9.81, rel=1e-3)
+
+
+@pytest.mark.parametrize("extra,replace,key,words", [
+    ('\n[forces.hand]\nelement = "loop_closur"\n', (), "forces.hand.element", "did you mean 'loop_closure'"),
+    ('\n[[objective]]\nterm = "max_mx"\n', (), "term", "did you mean 'max_max'"),
+    ('\n[[constraint]]\nterm = "static_start"\nmode = "cost"\nname = "again"\n', (), "mode", "cannot be a cost"),
+    ('\n[parameters.k]\nfree = true\nlower = 0.0\n', (), "parameters.k.upper", "bounds"),
+    ('\n[parameters.k]\nunit = "N"\n', (), "parameters.k.value", "needs a value"),
+    ("", (("[model]", '[model]\nenvironment = ["crnk"]'),), "model.environment", "no link 'crnk'"),
+])
+def test_bad_core_input_names_file_and_key(tmp_path, capsys, extra, replace, key, words):
+    path = _svj(tmp_path, extra, replace)
+    out = tmp_path / "out.h5"
+    assert main(["solve", str(path), "-o", str(out), "-q", "--intervals", "4"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and key in err and words in err and "Traceback" not in err
+    assert not out.exists()
