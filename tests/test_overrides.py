@@ -167,7 +167,7 @@ def test_cli_passes_overrides_to_the_solve(monkeypatch, capsys, tmp_path):
 
     seen = []
 
-    def fake_solve(spec, out=None):
+    def fake_solve(spec, out=None, stop=None):
         seen.append(spec)
         raise UserError("stopped before solving")
 

@@ -64,7 +64,7 @@ def _write_all(f: h5py.File, r: Result) -> None:
                  "worst violation of this named constraint, in the constraint's own units")
 
     g = _group(f, "problem")
-    _string(g, "text", r.problem_text, "the problem file's text, verbatim")
+    _string(g, "text", r.problem_text, "the problem file's text, verbatim (with --set overrides: the effective problem)")
     _string(g, "path", r.problem_path, "path of the problem file")
     _strings(g, "reports", r.reports, "summary reports the problem selected")
 
