@@ -479,9 +479,11 @@ def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(t
     assert list(result.joint_names) == list(model.names)[1:]
     crank = list(result.joint_names).index("crank")
     contact = _pin_loop(model, "handle", "hand", pin.ContactType.CONTACT_3D)
-    assert np.abs(result.outputs["grip_drift"]).max() < 1e-6
+    # index reduction: the loop holds at acceleration level (at the nodes), so positions drift with the
+    # discretization (about 0.5 mm over 8 Hermite–Simpson intervals here); the drift is exported
+    assert np.abs(result.outputs["grip_drift"]).max() < 1e-3
     worst_a = worst_f = 0.0
-    for k in range(len(result.time)):
+    for k in range(0, len(result.time), 2):    # the mesh nodes: Hermite–Simpson midpoints follow them
         q, v = result.q[k], result.v[k]
         tau = result.tau_reserve[k].copy()
         tau[crank] += -0.37 * v[crank]
@@ -490,3 +492,81 @@ def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(t
         worst_a = max(worst_a, np.abs(a_pin - result.a[k]).max())
         worst_f = max(worst_f, np.abs(f_pin[[0, 2]] - result.outputs["grip_force_on_b"][k][[0, 2]]).max())
     assert worst_a < 1e-4 and worst_f < 1e-4, (worst_a, worst_f)
+
+
+def test_closed_chain_rest_to_rest_on_its_independent_coordinate(tmp_path):
+    """static_start and final_rest on the crank alone (the loop holds the arm): the NLP is well posed, and
+    the whole chain starts and ends at rest."""
+    from iid_pin.problem.solve import solve_problem
+    from iid_pin.problem.spec import load_problem
+
+    (tmp_path / "arm.urdf").write_text(arm_and_crank_urdf())
+    text = HOLD_CRANK.replace('free = ["shoulder", "elbow"]', 'free = ["shoulder", "elbow"]').replace(
+        "[solver]", '[[constraint]]\nterm = "static_start"\njoints = ["crank"]\n'
+                    '[[constraint]]\nterm = "final_rest"\njoints = ["crank"]\n[solver]')
+    (tmp_path / "rest.toml").write_text(text)
+    result, _ = solve_problem(load_problem(tmp_path / "rest.toml"), warm_start=False)
+    assert result.converged, result.status
+    np.testing.assert_allclose(result.v[0], 0.0, atol=1e-8)
+    # the arm follows the crank up to the index-reduction drift (here 6e-3 rad/s at T)
+    np.testing.assert_allclose(result.v[-1], 0.0, atol=1e-2)
+    assert result.v[-1, result.joint("crank")] == pytest.approx(0.0, abs=1e-9)
+
+
+SLIDER = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="world"/><link name="cart"/>
+  <link name="block"><inertial><origin xyz="0 0 0"/><mass value="2.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="slide_x" type="prismatic"><parent link="world"/><child link="cart"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="100" velocity="10"/></joint>
+  <joint name="slide_z" type="prismatic"><parent link="cart"/><child link="block"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="100" velocity="10"/></joint>
+</robot>
+"""
+
+
+def test_block_pushed_along_the_floor_by_a_point_contact_solve(tmp_path):
+    """A block on the floor pushed by a reserve along x, friction at its limit: the floor carries m g and
+    the written result has the contact's force and its point of application as centre of pressure."""
+    from iid_pin.io.hdf5 import read_result, write_result
+    from iid_pin.problem.solve import solve_problem
+    from iid_pin.problem.spec import load_problem
+
+    (tmp_path / "slider.urdf").write_text(SLIDER)
+    (tmp_path / "slide.toml").write_text("""
+[model]
+urdf = "slider.urdf"
+fixed_joints = { slide_z = 0.0 }
+[forces.floor]
+element = "point_contact"
+frame = "block"
+planar = true
+friction = 0.5
+[forces.push]
+element = "reserve"
+joints = ["slide_x"]
+max = 20.0
+[transcription]
+method = "trapezoidal"
+intervals = 10
+[duration]
+guess = 1.0
+min = 1.0
+max = 1.0
+[initial]
+posture_deg = { slide_x = 0.0 }
+[[constraint]]
+term = "static_start"
+[[objective]]
+term = "acceleration_smoothing"
+[solver]
+compile = false
+""")
+    result, _ = solve_problem(load_problem(tmp_path / "slide.toml"), warm_start=False)
+    assert result.converged, result.status
+    np.testing.assert_allclose(result.contact_force[:, 0, 2], 2.0 * 9.81, rtol=1e-8)
+    assert np.all(np.abs(result.contact_force[:, 0, 0]) <= 0.5 * 2.0 * 9.81 + 1e-6)
+    np.testing.assert_allclose(result.contact_cop[:, 0, 0], result.q[:, 0], atol=1e-12)
+    write_result(tmp_path / "slide.h5", result)
+    assert read_result(tmp_path / "slide.h5").contact_names == ["floor"]

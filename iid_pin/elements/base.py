@@ -25,7 +25,9 @@ class PointVariables:
 
 @dataclass
 class PointRows:
-    """lower <= expr <= upper at every point (``at = "all"``) or only at the first or last point."""
+    """lower <= expr <= upper at every point (``at = "all"``), at the mesh nodes only (``"nodes"``: the
+    Hermite–Simpson midpoints left out, for conditions that the nodes already fix), or only at the first or
+    last point."""
 
     name: str
     expr: ca.SX

@@ -132,7 +132,8 @@ class LoopClosure:
         wrench_b = D_b.T @ lam
         held = self.components
         out_rows = [
-            rows("acceleration", J @ a + self.drift(q, v), [f"{self.name} {c} acceleration" for c in held], 0.0, 0.0),
+            rows("acceleration", J @ a + self.drift(q, v), [f"{self.name} {c} acceleration" for c in held], 0.0, 0.0,
+                 at="nodes"),
             rows("position", phi, [f"{self.name} {c} position" for c in held], 0.0, 0.0, at="first"),
             rows("velocity", J @ v, [f"{self.name} {c} velocity" for c in held], 0.0, 0.0, at="first"),
         ]

@@ -32,8 +32,8 @@ GOALS = {
     "max_max": Goal(generic.max_max, {"upper_bound": 10.0, **_MUSCLE}),
     "acceleration_smoothing": Goal(generic.acceleration_smoothing, {}),
     "duration": Goal(generic.duration, {}),
-    "static_start": Goal(generic.static_start, {}, CONSTRAINT_ONLY),
-    "final_rest": Goal(generic.final_rest, {}, CONSTRAINT_ONLY),
+    "static_start": Goal(generic.static_start, {"joints": None}, CONSTRAINT_ONLY),
+    "final_rest": Goal(generic.final_rest, {"joints": None}, CONSTRAINT_ONLY),
     "monotonic": Goal(generic.monotonic, {"increasing": [], "decreasing": []}, CONSTRAINT_ONLY),
     # time constants: De Groote et al. 2016 (Ann Biomed Eng 44:2922), OpenSim DeGrooteFregly2016Muscle defaults
     "activation_dynamics": Goal(generic.activation_dynamics,

@@ -55,18 +55,31 @@ def duration(ctx, params):
     return ctx.T
 
 
+def _chosen(ctx, params) -> tuple[list, list]:
+    """The optimized coordinates named in ``joints`` (default: all of them), as (indices, names). In a closed
+    chain name only independent ones: the loop's own rows already hold the others."""
+    joints = params.get("joints")
+    free_names = [ctx.joint_names[i] for i in ctx.free_index]
+    if joints is None:
+        return list(ctx.free_index), free_names
+    if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints):
+        raise KeyError("'joints' must be a list of joint names")
+    for joint in joints:
+        if joint not in free_names:
+            raise KeyError(f"{joint!r} is not an optimized coordinate; those are: {', '.join(free_names)}")
+    return [ctx.joint_names.index(j) for j in joints], list(joints)
+
+
 def static_start(ctx, params):
-    """Start at rest, statically held: v = 0 and a = 0 at t = 0 for every optimized coordinate."""
-    free = ctx.free_index
-    names = [ctx.joint_names[i] for i in free]
+    """Start at rest, statically held: v = 0 and a = 0 at t = 0 for the optimized coordinates (or ``joints``)."""
+    free, names = _chosen(ctx, params)
     ctx.constraint("static start v", ctx.v[free, 0], [f"v0 {n}" for n in names])
     ctx.constraint("static start a", ctx.a[free, 0], [f"a0 {n}" for n in names])
 
 
 def final_rest(ctx, params):
-    """End at rest: v = 0 at the final time."""
-    free = ctx.free_index
-    names = [ctx.joint_names[i] for i in free]
+    """End at rest: v = 0 at the final time for the optimized coordinates (or ``joints``)."""
+    free, names = _chosen(ctx, params)
     ctx.constraint("final rest v", ctx.v[free, -1], [f"v(T) {n}" for n in names])
 
 

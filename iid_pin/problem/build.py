@@ -20,6 +20,7 @@ from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, person_model
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
+from iid_pin.problem.coordinates import explicit_motion, rows_of
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
@@ -99,7 +100,14 @@ def _joint_layout(spec: ProblemSpec, model):
             if joint not in known:
                 raise UserError(f"unknown joint {joint!r}; the model's joints: {', '.join(names)}",
                                 file=spec.path, key=key)
-    free = [i for i, n in enumerate(names) if n not in spec.fixed_joints]
+    for c in spec.coordinates:
+        for joint in (c.combination or {c.name: 1.0}):
+            if joint not in known:
+                what = f"joint {joint!r} in the combination" if c.combination else f"{joint!r} is not a joint"
+                raise UserError(f"{what}; the model's joints: {', '.join(names)} (a table that drives a "
+                                "combination of joints needs 'combination')", file=spec.path, key=c.key)
+    explicit = {c.name for c in spec.coordinates if not c.combination and c.parameterization != "collocated"}
+    free = [i for i, n in enumerate(names) if n not in spec.fixed_joints and n not in explicit]
     for joint in spec.initial_free:
         if joint not in spec.initial_posture:
             raise UserError(f"free joint {joint!r} needs a starting guess in initial.posture_deg",
@@ -138,16 +146,43 @@ def _joint_bounds(spec, model, names, free, element_bounds: dict) -> JointBounds
     return JointBounds(lower, upper, start, end, free_names)
 
 
-def _full_matrix(rows_free: ca.MX, free: list, fixed_values: np.ndarray, K: int) -> ca.MX:
-    """Stack free rows (decision expressions) and fixed rows (constants) into an (n, K) matrix."""
+def _full_matrix(rows_free: ca.MX, free: list, fixed_values: np.ndarray, K: int, explicit: dict) -> ca.MX:
+    """Stack free rows (decision expressions), explicit rows (functions of time and parameters) and fixed
+    rows (constants) into an (n, K) matrix."""
     rows = []
     it = iter(range(rows_free.shape[0]))
     for i in range(len(fixed_values)):
         if i in free:
             rows.append(rows_free[next(it), :])
+        elif i in explicit:
+            rows.append(explicit[i])
         else:
             rows.append(ca.MX(ca.DM(np.full((1, K), fixed_values[i]))))
     return ca.vertcat(*rows)
+
+
+def _coordinate_blocks(spec, names, model, Q, V, explicit_q, drives, free, t_labels, nodes) -> list:
+    """Driven combinations follow their motion, Fourier joints stay within their limits, periodic
+    coordinates end where they start (plus ``offset``) with the same velocity."""
+    blocks = []
+    for c, motion in drives:
+        blocks.append(ConstraintBlock.equal(f"drive {c.name}", (rows_of(Q, c.combination, names) - motion)[:, nodes],
+                                            [f"drive {c.name} @ {t_labels[k]}" for k in nodes]))
+    for i, row in explicit_q.items():
+        c = next(x for x in spec.coordinates if x.name == names[i])
+        if c.parameterization == "fourier":
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            blocks.append(ConstraintBlock.between(f"limits {names[i]}", row, [f"limits {names[i]} @ {t}" for t in t_labels],
+                                                  lo if np.isfinite(lo) else -np.inf, hi if np.isfinite(hi) else np.inf))
+    for c in spec.coordinates:
+        if c.periodic:
+            i = names.index(c.name)
+            if i not in free:
+                raise UserError(f"{c.name!r} is not optimized: it cannot be periodic", file=spec.path, key=c.key)
+            blocks.append(ConstraintBlock.equal(f"periodic {c.name}", ca.vertcat(Q[i, -1] - Q[i, 0], V[i, -1] - V[i, 0]),
+                                                [f"periodic q {c.name}", f"periodic v {c.name}"],
+                                                np.array([c.offset, 0.0])))
+    return blocks
 
 
 def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool):
@@ -191,8 +226,8 @@ def _point_blocks(pm, traj, names, requested_sizes, sizes, y_sym) -> tuple[list,
     blocks.append(ConstraintBlock.equal("inverse dynamics", pieces[0],
                                         [f"inverse dynamics {n} @ {t}" for t in t_labels for n in names]))
     for (element, r), piece in zip(pm.rows, pieces[1:1 + len(pm.rows)]):
-        columns = {"all": slice(0, K), "first": slice(0, 1), "last": slice(K - 1, K)}[r.at]
-        points = t_labels[columns]
+        columns = {"all": list(range(K)), "nodes": list(traj.nodes), "first": [0], "last": [K - 1]}[r.at]
+        points = [t_labels[k] for k in columns]
         n = r.expr.shape[0]
         blocks.append(ConstraintBlock.between(f"{element} {r.name}", piece[:, columns],
                                               [f"{label} @ {t}" for t in points for label in r.labels],
@@ -229,7 +264,8 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     human, sym, person_sym, body_weight, g = _model(spec)
     model = human.pin_model
     names, free = _joint_layout(spec, model)
-    fixed_values = np.array([spec.fixed_joints.get(n, 0.0) for n in names])
+    fixed_given = {**spec.fixed_joints, **{c.name: c.value for c in spec.coordinates if c.parameterization == "fixed"}}
+    fixed_values = np.array([fixed_given.get(n, 0.0) for n in names])
     context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path)
     elements = _build_elements(spec, context)
     element_bounds = {}
@@ -247,11 +283,15 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     T = ca.MX.sym("T")
     traj = _trajectory(spec, bounds, T, duration_guess, release_final)
     K = traj.n_points
-    Q = _full_matrix(traj.q, free, fixed_values, K)
-    V = _full_matrix(traj.v, free, np.zeros(len(names)), K)
-    A = _full_matrix(traj.a, free, np.zeros(len(names)), K)
-    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, K) for name, b in pm.variables]
     params = ca.MX.sym("parameters", len(parameter_names))
+    param_symbols = {n: params[i] for i, n in enumerate(parameter_names)}
+    motions = {c.name: explicit_motion(c, traj.tau, T, param_symbols, spec.path)
+               for c in spec.coordinates if c.parameterization in ("prescribed", "fourier")}
+    explicit = {names.index(n): m for n, m in motions.items() if n in names}
+    Q = _full_matrix(traj.q, free, fixed_values, K, {i: m[0] for i, m in explicit.items()})
+    V = _full_matrix(traj.v, free, np.zeros(len(names)), K, {i: m[1] for i, m in explicit.items()})
+    A = _full_matrix(traj.a, free, np.zeros(len(names)), K, {i: m[2] for i, m in explicit.items()})
+    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, K) for name, b in pm.variables]
     U = ca.vertcat(*element_vars) if element_vars else ca.MX(0, K)
     time_row = T * ca.DM(traj.tau).T
     Z = ca.vertcat(Q, V, A, U, time_row, ca.repmat(params, 1, K))
@@ -259,7 +299,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     # goals, written in output symbols that the point function will provide
     ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, joint_names=names, free_index=free,
                       elements={e.name: e for e in elements}, gravity=g, body_weight=body_weight,
-                      parameters={n: params[i] for i, n in enumerate(parameter_names)},
+                      parameters=param_symbols,
                       output_sizes={n: output_size(o) for n, o in pm.outputs.items()})
     # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
     # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
@@ -285,6 +325,9 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         term_values.append(weight * ctx.mean(ctx.output(f"cost_{name}")))
         term_names.append(name)
 
+    if not term_values:
+        raise UserError("nothing to minimize: give an [[objective]] in cost mode (or an element with a cost)",
+                        file=spec.path, key="objective")
     requested = list(ctx.requested)
     point, sizes = point_function(pm, requested)
     y_sym = ca.MX.sym("physics", sum(sizes), K)
@@ -293,6 +336,9 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     if held:
         blocks.append(ConstraintBlock.equal("initial posture", traj.q[held, 0] - ca.DM(bounds.start_guess[held]),
                                             [f"initial {bounds.names[j]}" for j in held]))
+    drives = [(c, motions[c.name][0]) for c in spec.coordinates if c.combination]
+    blocks += _coordinate_blocks(spec, names, model, Q, V, {i: m[0] for i, m in explicit.items()}, drives, free,
+                                 [f"t={tau:.3f}T" for tau in traj.tau], [int(k) for k in traj.nodes])
     blocks += ctx.blocks
     # the goals' output symbols become slices of the point function's result
     symbols = [ctx.requested[n] for n in requested]

@@ -42,18 +42,23 @@ def _muscle_fields(built, out) -> dict:
 
 
 def _contact_fields(built, out) -> dict:
+    """Contact arrays of every contact element: force, moment about its frame (zero for a point contact)
+    and centre of pressure (the foot's from its moment; a point contact's own position)."""
     contacts = [e for e in built.elements if e.kind == "contact" and f"{e.name}_force" in out]
     if not contacts:
         return {}
+    K = out["time"].shape[1]
     forces = np.stack([out[f"{c.name}_force"].T for c in contacts], axis=1)
-    moments = np.stack([out[f"{c.name}_moment"].T for c in contacts], axis=1)
-    origins = np.stack([out[f"{c.name}_origin"].T for c in contacts], axis=1)
+    moments = np.stack([out.get(f"{c.name}_moment", np.zeros((3, K))).T for c in contacts], axis=1)
+    origins = np.stack([out.get(f"{c.name}_origin", out.get(f"{c.name}_position", np.zeros((3, K)))).T
+                        for c in contacts], axis=1)
     fz = forces[:, :, 2]
+    loaded = fz > 1e-3 * built.body_weight
     with np.errstate(divide="ignore", invalid="ignore"):
-        dx = np.where(fz > 1e-3 * built.body_weight, -moments[:, :, 1] / fz, np.nan)
+        dx = np.where(loaded, -moments[:, :, 1] / fz, np.nan)
     cop = origins.copy()
-    cop[:, :, 0] += dx
-    cop[np.isnan(dx)] = np.nan
+    cop[:, :, 0] += np.nan_to_num(dx)
+    cop[~loaded] = np.nan
     return {"contact_names": [c.name for c in contacts], "contact_force": forces, "contact_moment": moments,
             "contact_cop": cop}
 

@@ -7,6 +7,7 @@ from pathlib import Path
 from iid_pin.elements import ELEMENTS
 from iid_pin.errors import UserError
 from iid_pin.goals import GOALS
+from iid_pin.problem.coordinates import read_coordinate
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.toml_reader import Table, read_toml, suggest
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
@@ -76,7 +77,8 @@ class ProblemSpec:
     final_guess: dict            # joint -> rad
     elements: list               # ElementSpec
     goals: list                  # GoalSpec, objectives and constraints in file order
-    parameters: list             # ParameterSpec
+    parameters: list             # ParameterSpec (Fourier coefficients included)
+    coordinates: list = field(default_factory=list)   # coordinates.CoordinateSpec
     solver: dict = field(default_factory=dict)
 
 
@@ -161,6 +163,26 @@ def _parameters(root: Table) -> list:
         specs.append(ParameterSpec(name, value, free, lower if free else value, upper if free else value, unit))
     table.finish()
     return specs
+
+
+def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list]:
+    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients)."""
+    table = root.table("coordinates")
+    specs, added = [], []
+    taken = {p.name for p in parameters}
+    for name in list(table.data):
+        t = table.table(name)
+        if name in fixed:
+            raise t.error("parameterization", f"{name!r} is also in model.fixed_joints: say it in one place")
+        spec, declared = read_coordinate(name, t)
+        for pname, value, free, lower, upper in declared:
+            if pname in taken:
+                raise t.error("parameterization", f"its coefficient {pname!r} clashes with a parameter name")
+            taken.add(pname)
+            added.append(ParameterSpec(pname, value, free, lower, upper, "rad"))
+        specs.append(spec)
+    table.finish()
+    return specs, added
 
 
 def _degrees(mapping: dict) -> dict:
@@ -263,10 +285,10 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
 
     elements = _elements(root)
     parameters = _parameters(root)
+    coordinates, coefficients = _coordinates(root, fixed, parameters)
+    parameters += coefficients
     taken: set = set()
     goals = _goals(root.tables("objective"), "cost", taken) + _goals(root.tables("constraint"), "constraint", taken)
-    if not any(g.mode == "cost" for g in goals):
-        raise UserError("needs at least one [[objective]] in cost mode", file=path, key="objective")
 
     sol = root.table("solver")
     solver = {
@@ -287,4 +309,4 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         refine_after=refine_after, refine_factor=refine_factor,
         duration_guess=d_guess, duration_min=d_min, duration_max=d_max, initial_posture=posture,
         initial_free=free, final_guess=final_posture, elements=elements, goals=goals, parameters=parameters,
-        solver=solver)
+        coordinates=coordinates, solver=solver)

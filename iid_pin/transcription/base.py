@@ -28,10 +28,18 @@ class Trajectory:
     defects: ca.MX
     weights: np.ndarray
     defect_names: list = field(default_factory=list)
+    node_points: np.ndarray | None = None   # indices of the mesh nodes among the points (None: every point)
 
     @property
     def n_points(self) -> int:
         return len(self.tau)
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """Indices of the points where the motion has its own freedom: the mesh nodes. Hermite–Simpson
+        midpoints follow from their nodes, so a position or acceleration condition there would be one
+        too many."""
+        return np.arange(self.n_points) if self.node_points is None else self.node_points
 
 
 @dataclass

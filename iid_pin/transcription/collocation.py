@@ -99,4 +99,5 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
     weights[1::2] += 4 * dtau / 6
     return Trajectory("hermite_simpson", tau, w, lower, upper, guess, q, v, a,
                       ca.vertcat(ca.vec(q_mid), ca.vec(v_mid), ca.vec(q_simpson), ca.vec(v_simpson)),
-                      weights, ["midpoint q", "midpoint v", "simpson q", "simpson v"])
+                      weights, ["midpoint q", "midpoint v", "simpson q", "simpson v"],
+                      node_points=np.arange(0, 2 * N + 1, 2))
