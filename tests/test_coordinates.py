@@ -90,7 +90,7 @@ def test_periodic_collocated_pendulum_swings_freely_at_resonance(tmp_path):
     """Collocated, periodic, released from 0.05 rad at rest over its own period: no torque is needed."""
     period = 1.0 / F_NATURAL
     coordinates = '[coordinates.swing]\nperiodic = true\n'
-    extra = '[[constraint]]\nterm = "static_start"\n'.replace("static_start", "final_rest")
+    extra = '[[constraint]]\nterm = "final_rest"\n'
     result, _ = solve_problem(load_problem(_problem(tmp_path, coordinates, period, extra=extra)), warm_start=False)
     assert result.converged, result.status
     assert result.q[0, 0] == pytest.approx(0.05, abs=1e-9)
@@ -142,3 +142,18 @@ def test_bad_coordinates_exit_2_naming_the_key(tmp_path, capsys, coordinates, ke
     err = capsys.readouterr().err
     assert code == 2 and key in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("coordinates", ['[coordinates.swing]\nparameterization = "bspline"\ncontrol_points = 14\n',
+                                         '[coordinates.swing]\n'])
+def test_half_swing_at_rest_needs_no_torque_whatever_the_parameterization(tmp_path, coordinates):
+    """Released at rest from 0.05 rad and stopped at rest half a natural period later, a pendulum needs no
+    torque and arrives at −0.05 rad: a B-spline coordinate inside a Hermite–Simpson problem and the
+    collocated one agree."""
+    period = 0.5 / F_NATURAL
+    path = _problem(tmp_path, coordinates, period, extra='[[constraint]]\nterm = "final_rest"\n')
+    result, _ = solve_problem(load_problem(path), warm_start=False)
+    assert result.converged, result.status
+    assert result.q[0, 0] == pytest.approx(0.05, abs=1e-9)
+    assert result.q[-1, 0] == pytest.approx(-0.05, abs=1e-3)
+    assert np.max(np.abs(result.tau_reserve)) < 0.05 * MASS * G * LENGTH * 0.05

@@ -119,6 +119,8 @@ def test_environment_bodies_left_out_of_weight_and_com(tmp_path):
 @pytest.mark.parametrize("extra,replace,key,words", [
     ('\n[forces.hand]\nelement = "loop_closur"\n', (), "forces.hand.element", "did you mean 'loop_closure'"),
     ('\n[[objective]]\nterm = "max_mx"\n', (), "term", "did you mean 'max_max'"),
+    ('\n[forces.grip]\nelement = "loop_closure"\nframe_a = "toe"\nframe_b = "hnd"\n', (), "forces.grip.frame_b",
+     "'hnd' is not in the model"),
     ('\n[[constraint]]\nterm = "static_start"\nmode = "cost"\nname = "again"\n', (), "mode", "cannot be a cost"),
     ('\n[parameters.k]\nfree = true\nlower = 0.0\n', (), "parameters.k.upper", "bounds"),
     ('\n[parameters.k]\nunit = "N"\n', (), "parameters.k.value", "needs a value"),
@@ -131,3 +133,67 @@ def test_bad_core_input_names_file_and_key(tmp_path, capsys, extra, replace, key
     err = capsys.readouterr().err
     assert str(path) in err and key in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+HELD_ARM = """<?xml version="1.0"?>
+<robot name="held_arm">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.4 0 0"/><mass value="2.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="100" velocity="100"/></joint>
+  <muscles>
+    <muscle name="near" max_isometric_force="400" optimal_fiber_length="0.1" tendon_slack_length="0.1"
+            pennation_angle="0" max_contraction_velocity="10">
+      <point link="base" xyz="0 0 0.10"/><point link="arm" xyz="0.05 0 0"/></muscle>
+    <muscle name="far" max_isometric_force="300" optimal_fiber_length="0.1" tendon_slack_length="0.1"
+            pennation_angle="0" max_contraction_velocity="10">
+      <point link="base" xyz="0 0 0.15"/><point link="arm" xyz="0.20 0 0"/></muscle>
+  </muscles>
+</robot>
+"""
+
+HOLD = """
+[model]
+urdf = "held_arm.urdf"
+fixed_joints = {{ shoulder = 0.0 }}
+[forces.muscles]
+element = "muscles"
+strength = "constant"
+[transcription]
+method = "trapezoidal"
+intervals = 4
+[duration]
+guess = 0.5
+min = 0.5
+max = 0.5
+[initial]
+posture_deg = {{}}
+[[objective]]
+term = "{term}"
+[solver]
+compile = false
+"""
+
+
+@pytest.mark.parametrize("term", ["max_max", "muscle_effort"])
+def test_min_max_of_a_held_arm_is_known(tmp_path, term):
+    """Two muscles hold a horizontal arm against gravity: min over forces of max_i f_i/N_i subject to
+    Σ r_i f_i = m g d is τ / Σ r_i N_i, all muscles equally active. Minimizing Σ (f/N)² instead
+    loads them unequally, so its peak is higher."""
+    (tmp_path / "held_arm.urdf").write_text(HELD_ARM)
+    (tmp_path / "hold.toml").write_text(HOLD.format(term=term))
+    result, built = solve_problem(load_problem(tmp_path / "hold.toml"), warm_start=False)
+    assert result.converged, result.status
+    arms = result.muscle_moment_arm[0, :, 0]
+    strength = result.muscle_strength[0]
+    torque = result.tau_muscle[0, 0]
+    assert torque == pytest.approx(2.0 * 9.81 * 0.4 * np.sign(torque), rel=1e-9)   # m g d, by inverse dynamics
+    assert np.all(arms * torque > 0)                                                 # both muscles help
+    known = abs(torque) / float(np.sum(np.abs(arms) * strength))
+    ratio = result.muscle_force / result.muscle_strength
+    if term == "max_max":
+        assert result.objective == pytest.approx(known, rel=1e-6)
+        np.testing.assert_allclose(ratio, known, rtol=1e-5)
+    else:
+        assert ratio.max() > known * 1.01 and abs(ratio[0, 0] - ratio[0, 1]) > 0.01 * known

@@ -20,7 +20,7 @@ from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, person_model
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
-from iid_pin.problem.coordinates import explicit_motion, rows_of
+from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
@@ -288,6 +288,21 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     motions = {c.name: explicit_motion(c, traj.tau, T, param_symbols, spec.path)
                for c in spec.coordinates if c.parameterization in ("prescribed", "fourier")}
     explicit = {names.index(n): m for n, m in motions.items() if n in names}
+    splines, spline_holds = [], []
+    for c in spec.coordinates:
+        if c.parameterization == "bspline":
+            i = names.index(c.name)
+            lo, hi = (float(x) if np.isfinite(x) and abs(x) < 1e10 else s * 10.0
+                      for x, s in ((model.lowerPositionLimit[i], -1), (model.upperPositionLimit[i], 1)))
+            start = spec.initial_posture.get(c.name, 0.0)
+            previous = guess.at(guess.q[i], traj.tau) if guess is not None else None
+            sym_c, c_lo, c_hi, c_guess, rows = bspline_motion(c, traj.tau, T, lo, hi, start,
+                                                               spec.final_guess.get(c.name, start), previous)
+            explicit[i] = rows
+            splines.append((sym_c, c_lo, c_hi, c_guess))
+            if c.name in spec.initial_posture and c.name not in spec.initial_free:
+                spline_holds.append(ConstraintBlock.equal(f"initial {c.name}", sym_c[0] - start, [f"initial {c.name}"]))
+    optimized = sorted(free + [names.index(c.name) for c in spec.coordinates if c.parameterization == "bspline"])
     Q = _full_matrix(traj.q, free, fixed_values, K, {i: m[0] for i, m in explicit.items()})
     V = _full_matrix(traj.v, free, np.zeros(len(names)), K, {i: m[1] for i, m in explicit.items()})
     A = _full_matrix(traj.a, free, np.zeros(len(names)), K, {i: m[2] for i, m in explicit.items()})
@@ -297,7 +312,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     Z = ca.vertcat(Q, V, A, U, time_row, ca.repmat(params, 1, K))
 
     # goals, written in output symbols that the point function will provide
-    ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, joint_names=names, free_index=free,
+    ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, joint_names=names, free_index=optimized,
                       elements={e.name: e for e in elements}, gravity=g, body_weight=body_weight,
                       parameters=param_symbols,
                       output_sizes={n: output_size(o) for n, o in pm.outputs.items()})
@@ -337,7 +352,8 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         blocks.append(ConstraintBlock.equal("initial posture", traj.q[held, 0] - ca.DM(bounds.start_guess[held]),
                                             [f"initial {bounds.names[j]}" for j in held]))
     drives = [(c, motions[c.name][0]) for c in spec.coordinates if c.combination]
-    blocks += _coordinate_blocks(spec, names, model, Q, V, {i: m[0] for i, m in explicit.items()}, drives, free,
+    blocks += spline_holds
+    blocks += _coordinate_blocks(spec, names, model, Q, V, {i: m[0] for i, m in explicit.items()}, drives, optimized,
                                  [f"t={tau:.3f}T" for tau in traj.tau], [int(k) for k in traj.nodes])
     blocks += ctx.blocks
     # the goals' output symbols become slices of the point function's result
@@ -356,6 +372,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     assert len(g_labels) == g_lifted.shape[0], "constraint labels out of step with rows"
 
     parts = _guess_parts(traj, T, duration_guess, element_vars, pm, elements, guess, spec)
+    parts[2:2] = splines
     goal_start = sum(int(np.size(p[1])) for p in parts)
     goal_index, offset = {}, goal_start
     for gv in ctx.variables:

@@ -9,10 +9,11 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.problem.expressions import expression_names, parse_expression
+from iid_pin.transcription.bspline import basis_matrices
 from iid_pin.transcription.fourier import fourier_series, inert_coefficients
 from iid_pin.transcription.prescribed import prescribed
 
-PARAMETERIZATIONS = ("collocated", "fixed", "prescribed", "fourier")
+PARAMETERIZATIONS = ("collocated", "bspline", "fixed", "prescribed", "fourier")
 
 
 @dataclass
@@ -29,6 +30,8 @@ class CoordinateSpec:
     periodic: bool
     offset: float
     key: str
+    control_points: int = 12        # bspline
+    order: int = 4
 
     def coefficient_names(self) -> list:
         """Fourier coefficient parameter names, A1..An, B1..Bn prefixed with the coordinate's name."""
@@ -49,6 +52,10 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
     bound = t.number("bound", 1.0, low=0.0)
     guess_a = t.raw("A", [])
     guess_b = t.raw("B", [])
+    control_points = t.number("control_points", 12, low=4, high=200, integer=True)
+    order = t.number("order", 4, low=2, high=8, integer=True)
+    if control_points < order:
+        raise t.error("control_points", f"must be >= order ({order})")
     periodic = t.boolean("periodic", False)
     offset = t.number("offset", 0.0)
     t.finish()
@@ -71,13 +78,16 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
             raise t.error("frequency", f"must be a number > 0 or an expression, got {frequency!r}")
     elif frequency is not None:
         raise t.error("frequency", f"frequency is for Fourier coordinates, this one is {kind}")
-    if periodic and kind != "collocated":
+    if kind != "bspline" and ("control_points" in t.data or "order" in t.data):
+        raise t.error("control_points", f"control_points and order are for bspline coordinates, this one is {kind}")
+    if periodic and kind not in ("collocated", "bspline"):
         why = {"prescribed": "its motion is given", "fixed": "it does not move",
                "fourier": "a Fourier series is periodic by construction"}[kind]
         raise t.error("periodic", f"a {kind} coordinate cannot also be periodic: {why}")
-    if combination and kind in ("collocated", "fixed"):
+    if combination and kind in ("collocated", "bspline", "fixed"):
         raise t.error("parameterization", "a combination of joints is driven: use prescribed or fourier")
-    spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key)
+    spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key,
+                          control_points, order)
     parameters = []
     if kind == "fourier":
         for label, guesses in (("A", guess_a), ("B", guess_b)):
@@ -111,6 +121,23 @@ def explicit_motion(spec: CoordinateSpec, tau, T, parameters: dict, file):
     A = ca.vertcat(*[parameters[x] for x in names[:n]])
     B = ca.vertcat(*[parameters[x] for x in names[n:]])
     return fourier_series(np.asarray(tau), T, frequency, A, B)
+
+
+def bspline_motion(spec: CoordinateSpec, tau, T, lower: float, upper: float, start: float, end: float,
+                   guess_q=None):
+    """A B-spline coordinate inside any transcription: control points c (decision variables, within the
+    joint limits: a clamped spline stays in their convex hull), q = c·B(τ), v = c·B'(τ)/T, a = c·B''(τ)/T².
+    Returns (c, lower, upper, guess, (q, v, a)); ``guess_q`` (values at ``tau``) is fitted by least squares,
+    else the guess runs straight from ``start`` to ``end``."""
+    n = spec.control_points
+    B0, B1, B2 = basis_matrices(n, spec.order, np.asarray(tau, float))
+    c = ca.MX.sym(f"{spec.name}_control", 1, n)
+    rows = (ca.mtimes(c, ca.DM(B0.T)), ca.mtimes(c, ca.DM(B1.T)) / T, ca.mtimes(c, ca.DM(B2.T)) / T**2)
+    if guess_q is not None:
+        guess, *_ = np.linalg.lstsq(B0, np.asarray(guess_q, float).ravel(), rcond=None)
+    else:
+        guess = start + (end - start) * np.linspace(0.0, 1.0, n)
+    return ca.vec(c), np.full(n, lower), np.full(n, upper), np.clip(guess, lower, upper), rows
 
 
 def rows_of(Q, combination: dict, names: list) -> ca.MX:
