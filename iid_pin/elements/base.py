@@ -59,6 +59,7 @@ class PointContribution:
     rows: list = field(default_factory=list)
     outputs: list = field(default_factory=list)
     cost: ca.SX | None = None   # per-point integrand; the builder adds weight · mean over time
+    derivatives: dict = field(default_factory=dict)   # variable block name -> its time derivative (a state)
 
 
 @dataclass

@@ -1,4 +1,7 @@
-"""Muscles as a force element: normalized forces f_i/F_i as variables, 0 <= f_i <= N_i(q, v)."""
+"""Muscles as a force element. ``activation = "bound"``: normalized forces f_i/F_i are the variables,
+0 <= f_i <= N_i(q, v) (forces may change at once unless the activation_dynamics goal limits their rate).
+``activation = "dynamics"``: activations a_i are states driven by excitations e_i (controls, 0..1) through
+De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v)."""
 
 from dataclasses import dataclass
 
@@ -6,9 +9,11 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
+from iid_pin.model.activation import ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative
 from iid_pin.model.muscles import path_length, strength
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
+ACTIVATION_MODELS = ("bound", "dynamics")
 MAX_FORCE_RATIO = 2.0   # eccentric force can exceed F_max (the force–velocity curve tops out near 1.8)
 
 
@@ -20,16 +25,28 @@ class Muscles:
     name: str
     muscles: tuple
     strength: str
+    activation: str = "bound"
+    time_constants: tuple = (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING)
     kind: str = "muscle"
 
     @staticmethod
     def read(table) -> dict:
         """The element's settings from its problem-file table (checked strictly)."""
-        return {"strength": table.string("strength", "hill_rigid_tendon", choices=STRENGTH_MODELS)}
+        settings = {"strength": table.string("strength", "hill_rigid_tendon", choices=STRENGTH_MODELS),
+                    "activation": table.string("activation", "bound", choices=ACTIVATION_MODELS),
+                    "activation_time": table.number("activation_time", ACTIVATION_TIME, low=1e-4, high=1.0),
+                    "deactivation_time": table.number("deactivation_time", DEACTIVATION_TIME, low=1e-4, high=1.0),
+                    "smoothing": table.number("smoothing", SMOOTHING, low=1e-3, high=1e3)}
+        if settings["activation"] == "bound":
+            for key in ("activation_time", "deactivation_time", "smoothing"):
+                if key in table.data:
+                    raise table.error(key, 'is for activation = "dynamics"')
+        return settings
 
     @classmethod
     def build(cls, name, settings, model, key):
-        return cls(name, tuple(model.muscles), settings["strength"])
+        constants = (settings["activation_time"], settings["deactivation_time"], settings["smoothing"])
+        return cls(name, tuple(model.muscles), settings["strength"], settings["activation"], constants)
 
     @property
     def names(self) -> list:
@@ -43,11 +60,19 @@ class Muscles:
         n = len(self.muscles)
         if n == 0:
             return []
+        if self.activation == "dynamics":
+            return [PointVariables("activation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
+                    PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names)]
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
         return [PointVariables("f_norm", np.zeros(n), np.full(n, upper), np.full(n, 0.05), self.names)]
 
     def guess_from(self, outputs: dict) -> dict:
         """Scaled variable values (size, K) from a previous solution's outputs."""
+        if self.activation == "dynamics":
+            guess = {"activation": np.clip(outputs[f"{self.name}_activation"], 0.0, 1.0)}
+            if f"{self.name}_excitation" in outputs:
+                guess["excitation"] = np.clip(outputs[f"{self.name}_excitation"], 0.0, 1.0)
+            return guess
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
         force = outputs[f"{self.name}_force"]
         return {"f_norm": np.clip(force / self.max_force[:, None], 0.0, upper)}
@@ -56,23 +81,29 @@ class Muscles:
         nv = inputs.v.shape[0]
         if not self.muscles:
             return PointContribution(ca.SX(nv, 1))
-        f_norm = u["f_norm"]
         max_force = ca.DM(self.max_force)
-        force = f_norm * max_force
         lengths = ca.vertcat(*[path_length(m, inputs.link_pose) for m in self.muscles])
         dl_dq = ca.jacobian(lengths, inputs.q)
         lengthening = ca.mtimes(dl_dq, inputs.v)
         arms = -dl_dq
-        out_rows = []
+        out_rows, derivatives, extra = [], {}, []
         if self.strength == "constant":
             n_max = max_force
-            activation = f_norm
         else:
             n_max = ca.vertcat(*[strength(m, lengths[i], lengthening[i]) for i, m in enumerate(self.muscles)])
-            out_rows.append(rows("muscle strength", (force - n_max) / max_force,
-                                 [f"strength {m}" for m in self.names]))
-            activation = force / n_max
         n = len(self.muscles)
+        if self.activation == "dynamics":
+            activation, excitation = u["activation"], u["excitation"]
+            force = activation * n_max
+            derivatives["activation"] = activation_derivative(activation, excitation, *self.time_constants)
+            extra.append(PointOutput(f"{self.name}_excitation", excitation, "1", ["muscle"], (n,), self.names,
+                                     "neural excitation e_i (control)", in_nlp=True))
+        else:
+            force = u["f_norm"] * max_force
+            activation = u["f_norm"] if self.strength == "constant" else force / n_max
+            if self.strength != "constant":
+                out_rows.append(rows("muscle strength", (force - n_max) / max_force,
+                                     [f"strength {m}" for m in self.names]))
         outputs = [
             PointOutput(f"{self.name}_force", force, "N", ["muscle"], (n,), self.names, "muscle force f_i"),
             PointOutput(f"{self.name}_strength", n_max if isinstance(n_max, ca.SX) else ca.SX(n_max), "N",
@@ -86,4 +117,4 @@ class Muscles:
             PointOutput(f"{self.name}_moment_arm", arms, "m", ["muscle", "joint"], (n, nv), [],
                         "moment arm r = -dL/dq"),
         ]
-        return PointContribution(ca.mtimes(arms.T, force), out_rows, outputs)
+        return PointContribution(ca.mtimes(arms.T, force), out_rows, outputs + extra, derivatives=derivatives)

@@ -4,14 +4,19 @@ in constraint mode a quantity to bound) or None when it only adds constraints (c
 import casadi as ca
 import numpy as np
 
-NORMALIZATIONS = ("strength", "max_isometric_force")
+NORMALIZATIONS = ("strength", "max_isometric_force", "excitation")
 
 
 def _muscle_ratio(ctx, params) -> ca.MX:
-    """(nm, K) muscle force over strength f_i/N_i (the seed's criteria), or over F_max."""
+    """(nm, K) muscle force over strength f_i/N_i (the seed's criteria; the activation with activation
+    dynamics), over F_max, or the excitation (muscles with activation dynamics)."""
     muscles = ctx.element("muscle", params.get("muscles"))
     if params["normalize"] not in NORMALIZATIONS:
         raise KeyError(f"normalize must be one of {', '.join(NORMALIZATIONS)}")
+    if params["normalize"] == "excitation":
+        if muscles.activation != "dynamics":
+            raise KeyError('normalize = "excitation" needs muscles with activation = "dynamics"')
+        return ctx.output(f"{muscles.name}_excitation")
     if params["normalize"] == "strength":
         return ctx.output(f"{muscles.name}_activation")
     return ctx.output(f"{muscles.name}_force") / muscles.max_force[:, None]
@@ -107,6 +112,8 @@ def activation_dynamics(ctx, params):
     if not (isinstance(t_act, (int, float)) and isinstance(t_deact, (int, float)) and t_act > 0 and t_deact > 0):
         raise KeyError("activation_time and deactivation_time must be numbers > 0 (s)")
     muscles = ctx.element("muscle", params.get("muscles"))
+    if muscles.activation == "dynamics":
+        raise KeyError('the muscles already have activation = "dynamics": drop this bound-form goal')
     n = len(muscles.names)
     if n == 0:
         return

@@ -24,7 +24,7 @@ from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
-from iid_pin.transcription.base import JointBounds, mesh_nodes
+from iid_pin.transcription.base import JointBounds, mesh_nodes, state_defects
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
 
@@ -237,6 +237,20 @@ def _point_blocks(pm, traj, names, requested_sizes, sizes, y_sym) -> tuple[list,
     return blocks, requested
 
 
+def _state_blocks(pm, element_vars, requested: dict, traj, T) -> list:
+    """Collocation defects of the element states (e.g. muscle activations), in the goals' output symbols."""
+    blocks = []
+    variables = {(name, b.name): (b, symbol) for (name, b), symbol in zip(pm.variables, element_vars)}
+    for element, block, derivative in pm.states:
+        b, x = variables[(element, block)]
+        defects, kinds = state_defects(traj, x, requested[derivative], T)
+        per_kind = defects.shape[0] // len(kinds)
+        n = len(b.labels)
+        labels = [f"{element} {block} {kind} {b.labels[i % n]} #{i // n}" for kind in kinds for i in range(per_kind)]
+        blocks.append(ConstraintBlock.equal(f"{element} {block} dynamics", defects, labels))
+    return blocks
+
+
 def _guess_parts(traj, T, duration_guess, element_vars, pm, elements, guess, spec):
     """(variables, lower, upper, initial guess) of the trajectory, T and element variable blocks."""
     K = traj.n_points
@@ -343,6 +357,8 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     if not term_values:
         raise UserError("nothing to minimize: give an [[objective]] in cost mode (or an element with a cost)",
                         file=spec.path, key="objective")
+    for _, _, derivative in pm.states:
+        ctx.output(derivative)
     requested = list(ctx.requested)
     point, sizes = point_function(pm, requested)
     y_sym = ca.MX.sym("physics", sum(sizes), K)
@@ -353,6 +369,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
                                             [f"initial {bounds.names[j]}" for j in held]))
     drives = [(c, motions[c.name][0]) for c in spec.coordinates if c.combination]
     blocks += spline_holds
+    blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
     blocks += _coordinate_blocks(spec, names, model, Q, V, {i: m[0] for i, m in explicit.items()}, drives, optimized,
                                  [f"t={tau:.3f}T" for tau in traj.tau], [int(k) for k in traj.nodes])
     blocks += ctx.blocks

@@ -26,6 +26,7 @@ class PointModel:
     outputs: dict                 # name -> PointOutput (model outputs com, com_velocity, tau_* included)
     costs: dict                   # element name -> (weight, per-point integrand SX)
     variables: list               # (element name, PointVariables) in z order
+    states: list                  # (element name, block name, output name of its derivative)
 
 
 def assemble(elements: list, sym, person_sym, body_weight: float, parameter_names: list) -> PointModel:
@@ -47,7 +48,7 @@ def assemble(elements: list, sym, person_sym, body_weight: float, parameter_name
     inputs = PointInputs(q, v, a, t, {n: p[i] for i, n in enumerate(parameter_names)}, link_pose)
     residual = sym.rnea(q, v, a)
     by_kind = {kind: ca.SX(nv, 1) for kind in FORCE_KINDS}
-    rows, outputs, costs = [], {}, {}
+    rows, outputs, costs, states = [], {}, {}, []
     for e in elements:
         own = {b.name: u_parts[(e.name, b.name)] for b in e.variables()}
         contribution = e.point(inputs, own)
@@ -61,6 +62,12 @@ def assemble(elements: list, sym, person_sym, body_weight: float, parameter_name
             outputs[out.name] = out
         if contribution.cost is not None:
             costs[e.name] = (e.weight, contribution.cost)
+        for block, derivative in contribution.derivatives.items():
+            name = f"d_{e.name}_{block}"
+            size = next(b.size for b in e.variables() if b.name == block)
+            outputs[name] = PointOutput(name, derivative, "1/s", ["component"], (size,), [],
+                                        f"time derivative of {e.name} {block}")
+            states.append((e.name, block, name))
     axes = ["x", "y", "z"]
     outputs["com"] = PointOutput("com", person_sym.com(q), "m", ["xyz"], (3,), axes,
                                  "centre of mass of the person (environment bodies left out), world frame", in_nlp=True)
@@ -73,7 +80,7 @@ def assemble(elements: list, sym, person_sym, body_weight: float, parameter_name
         outputs[f"cost_{name}"] = PointOutput(f"cost_{name}", cost, "1", [], (), [], f"cost integrand of {name}")
     z = ca.vertcat(q, v, a, u, t, p)
     sizes = {"q": nq, "v": nv, "a": nv, "u": u.shape[0], "t": 1, "p": p.shape[0]}
-    return PointModel(z, sizes, residual / body_weight, rows, outputs, costs, variables)
+    return PointModel(z, sizes, residual / body_weight, rows, outputs, costs, variables, states)
 
 
 def point_function(pm: PointModel, requested: list) -> tuple[ca.Function, list]:

@@ -84,3 +84,19 @@ def mesh_nodes(n_intervals: int, refine_after: float | None = None, refine_facto
 def stack_columns(parts):
     """Column-major flattening of a list of (n, K) blocks into one vector, for bounds and guesses."""
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1, order="F") for p in parts])
+
+
+def state_defects(traj: Trajectory, x, xdot, T) -> tuple:
+    """Defects of first-order states x' = xdot (each (n, K) at the trajectory's points): Hermite–Simpson
+    (midpoint interpolation and Simpson quadrature) when the points are nodes and midpoints, else the
+    trapezoidal rule between consecutive points. Returns (defects (column), names)."""
+    tau = traj.tau
+    if traj.node_points is not None and len(traj.node_points) * 2 - 1 == traj.n_points:
+        h = ca.repmat(ca.DM(np.diff(tau[::2])).T, x.shape[0], 1) * T
+        k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
+        midpoint = x[:, m] - (x[:, k] + x[:, k1]) / 2 - h / 8 * (xdot[:, k] - xdot[:, k1])
+        simpson = x[:, k1] - x[:, k] - h / 6 * (xdot[:, k] + 4 * xdot[:, m] + xdot[:, k1])
+        return ca.vertcat(ca.vec(midpoint), ca.vec(simpson)), ["state midpoint", "state simpson"]
+    h = ca.repmat(ca.DM(np.diff(tau)).T, x.shape[0], 1) * T
+    trapezoid = x[:, 1:] - x[:, :-1] - h / 2 * (xdot[:, 1:] + xdot[:, :-1])
+    return ca.vec(trapezoid), ["state trapezoid"]
