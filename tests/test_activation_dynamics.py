@@ -99,3 +99,98 @@ def test_bad_activation_settings_exit_2(tmp_path, capsys, muscles, extra, key, w
     err = capsys.readouterr().err
     assert key in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+EQUILIBRIUM_ORACLE = """
+import json, sys
+import opensim as osim
+p, cases = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+model = osim.Model()
+body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1))
+model.addBody(body)
+model.addJoint(osim.SliderJoint("j", model.getGround(), body))
+m = osim.DeGrooteFregly2016Muscle()
+m.setName("m"); m.set_max_isometric_force(p["F"]); m.set_optimal_fiber_length(p["lopt"])
+m.set_tendon_slack_length(p["lts"]); m.set_pennation_angle_at_optimal(p["alpha"])
+m.set_max_contraction_velocity(p["vmax"]); m.set_tendon_strain_at_one_norm_force(p["strain"])
+m.set_ignore_tendon_compliance(False)
+m.addNewPathPoint("o", model.getGround(), osim.Vec3(0)); m.addNewPathPoint("i", body, osim.Vec3(0.2, 0, 0))
+model.addForce(m)
+model.initSystem()
+print(json.dumps({"residual": [m.calcEquilibriumResidual(*c) for c in cases],
+                  "tendon": [m.calcTendonForceMultiplier(x) for x in p["tendon_lengths"]]}))
+"""
+
+
+@pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim is not installed")
+@pytest.mark.parametrize("strain", [0.049, 0.1])
+def test_compliant_equilibrium_matches_opensim(strain):
+    """Fibre–tendon equilibrium residual (implicit form, F̃_T state, its rate control) and the tendon curve
+    against OpenSim's DeGrooteFregly2016Muscle, for the jumper's muscles at random states."""
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.muscles import equilibrium_residual, tendon_force_length
+
+    rng = np.random.default_rng(3)
+    lengths = [0.98, 1.0, 1.01, 1.0 + strain, 1.07]
+    for m in load_human(ROOT / "urdf" / "svj.urdf").muscles[:6]:
+        cases = [[m.tendon_slack_length * 1.02 + m.optimal_fiber_length * rng.uniform(0.6, 1.3),
+                  rng.uniform(-0.5, 0.5), rng.uniform(0.05, 1.0), rng.uniform(0.05, 1.2), rng.uniform(-5, 5)]
+                 for _ in range(5)]
+        p = {"F": m.max_isometric_force, "lopt": m.optimal_fiber_length, "lts": m.tendon_slack_length,
+             "alpha": m.pennation_angle, "vmax": m.max_contraction_velocity, "strain": strain,
+             "tendon_lengths": lengths}
+        proc = subprocess.run([sys.executable, "-c", EQUILIBRIUM_ORACLE, json.dumps(p), json.dumps(cases)],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        theirs = json.loads(proc.stdout.strip().splitlines()[-1])
+        ours = [float(equilibrium_residual(m, *c[:2], c[2], c[3], c[4], strain)) for c in cases]
+        np.testing.assert_allclose(ours, theirs["residual"], atol=1e-9)
+        np.testing.assert_allclose([float(tendon_force_length(x, strain)) for x in lengths], theirs["tendon"],
+                                   atol=1e-12)
+
+
+def test_compliant_tendons_in_a_solved_jump(tmp_path):
+    """With compliant soleus, gastrocnemius and vasti the fibre plus tendon span the path, the tendon carries
+    the muscle force, and the fibres shorten slower than the musculotendon units at push-off."""
+    from iid_pin.model.muscles import DG_TENDON, tendon_stiffness
+
+    muscles = 'activation = "dynamics"\ncompliant_tendon = ["soleus", "gastroc", "vasti"]\n'
+    result, built = solve_problem(load_problem(_problem(tmp_path, muscles), intervals=12, method="trapezoidal"))
+    assert result.converged, result.status
+    names = result.output_labels["muscles_tendon_force"]       # in the model's order
+    assert sorted(names) == ["gastroc", "soleus", "vasti"]
+    tendon = result.outputs["muscles_tendon_force"]
+    cols = [result.muscle(n) for n in names]
+    np.testing.assert_allclose(tendon, result.muscle_force[:, cols], rtol=1e-9)
+    c1, c2, c3 = DG_TENDON
+    model = {m.name: m for m in built.human.muscles}
+    for k, name in enumerate(names):
+        m = model[name]
+        ft = tendon[:, k] / m.max_isometric_force
+        l_tendon = m.tendon_slack_length * (np.log((ft + c3) / c1) / tendon_stiffness() + c2)
+        fiber = result.outputs["muscles_fiber_length"][:, k]
+        width = m.optimal_fiber_length * np.sin(m.pennation_angle)
+        np.testing.assert_allclose(l_tendon + np.sqrt(fiber**2 - width**2), result.muscle_length[:, cols[k]],
+                                   atol=1e-9)
+    # held statically at the start (static_start keeps the states steady): the fibre is at rest too
+    assert abs(result.outputs["muscles_fiber_velocity"][0]).max() < 1e-8
+    # the elastic tendon takes up part of the shortening: mean fibre speed below the unit's during push-off
+    vasti = result.muscle("vasti")
+    unit = result.outputs["muscles_lengthening_velocity"][:, vasti]
+    fiber_speed = result.outputs["muscles_fiber_velocity"][:, names.index("vasti")]
+    assert np.mean(np.abs(fiber_speed)) < np.mean(np.abs(unit))
+
+
+@pytest.mark.parametrize("muscles,key,words", [
+    ('activation = "dynamics"\ncompliant_tendon = ["soleus", "gastrocnemius"]\n', "forces.muscles.compliant_tendon",
+     "did you mean 'gastroc'"),
+    ('compliant_tendon = true\n', "forces.muscles.compliant_tendon", 'need activation = "dynamics"'),
+    ('activation = "dynamics"\ncompliant_tendon = true\ntendon_strain = 0.0\n', "forces.muscles.tendon_strain",
+     ">= 0.001"),
+])
+def test_bad_tendon_settings_exit_2(tmp_path, capsys, muscles, key, words):
+    out = tmp_path / "out.h5"
+    assert main(["solve", str(_problem(tmp_path, muscles)), "-o", str(out), "-q", "--intervals", "4"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and words in err and "Traceback" not in err
+    assert not out.exists()

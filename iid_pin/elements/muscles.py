@@ -10,7 +10,10 @@ import numpy as np
 
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
 from iid_pin.model.activation import ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative
-from iid_pin.model.muscles import path_length, strength
+from iid_pin.errors import UserError
+from iid_pin.model.muscles import (TENDON_STRAIN, active_force_length, compliant_fiber_state, equilibrium_residual,
+                                   force_velocity, passive_force_length, path_length, strength)
+from iid_pin.problem.toml_reader import suggest
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")
@@ -27,6 +30,8 @@ class Muscles:
     strength: str
     activation: str = "bound"
     time_constants: tuple = (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING)
+    compliant: tuple = ()          # indices of the muscles with a compliant tendon
+    tendon_strain: float = TENDON_STRAIN
     kind: str = "muscle"
 
     @staticmethod
@@ -36,7 +41,14 @@ class Muscles:
                     "activation": table.string("activation", "bound", choices=ACTIVATION_MODELS),
                     "activation_time": table.number("activation_time", ACTIVATION_TIME, low=1e-4, high=1.0),
                     "deactivation_time": table.number("deactivation_time", DEACTIVATION_TIME, low=1e-4, high=1.0),
-                    "smoothing": table.number("smoothing", SMOOTHING, low=1e-3, high=1e3)}
+                    "smoothing": table.number("smoothing", SMOOTHING, low=1e-3, high=1e3),
+                    "compliant_tendon": table.raw("compliant_tendon", False),
+                    "tendon_strain": table.number("tendon_strain", TENDON_STRAIN, low=1e-3, high=0.5)}
+        compliant = settings["compliant_tendon"]
+        if not (isinstance(compliant, bool) or (isinstance(compliant, list) and all(isinstance(m, str) for m in compliant))):
+            raise table.error("compliant_tendon", f"must be true, false or a list of muscle names, got {compliant!r}")
+        if compliant and settings["activation"] != "dynamics":
+            raise table.error("compliant_tendon", 'compliant tendons need activation = "dynamics"')
         if settings["activation"] == "bound":
             for key in ("activation_time", "deactivation_time", "smoothing"):
                 if key in table.data:
@@ -46,7 +58,20 @@ class Muscles:
     @classmethod
     def build(cls, name, settings, model, key):
         constants = (settings["activation_time"], settings["deactivation_time"], settings["smoothing"])
-        return cls(name, tuple(model.muscles), settings["strength"], settings["activation"], constants)
+        names = [m.name for m in model.muscles]
+        chosen = settings["compliant_tendon"]
+        chosen = names if chosen is True else (chosen or [])
+        for muscle in chosen:
+            if muscle not in names:
+                raise UserError(f"unknown muscle {muscle!r}{suggest(muscle, names)}; the model's muscles: "
+                                f"{', '.join(names)}", file=model.problem_file, key=f"{key}.compliant_tendon")
+        compliant = tuple(i for i, n in enumerate(names) if n in chosen)
+        return cls(name, tuple(model.muscles), settings["strength"], settings["activation"], constants, compliant,
+                   settings["tendon_strain"])
+
+    @property
+    def compliant_names(self) -> list:
+        return [self.muscles[i].name for i in self.compliant]
 
     @property
     def names(self) -> list:
@@ -61,8 +86,16 @@ class Muscles:
         if n == 0:
             return []
         if self.activation == "dynamics":
-            return [PointVariables("activation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
-                    PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names)]
+            blocks = [PointVariables("activation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
+                      PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names)]
+            c = len(self.compliant)
+            if c:
+                # normalized tendon force F̃_T (a state) and its rate (the control), De Groote et al.'s implicit form
+                blocks += [PointVariables("tendon_force", np.zeros(c), np.full(c, 5.0), np.full(c, 0.1),
+                                          self.compliant_names),
+                           PointVariables("tendon_force_rate", np.full(c, -100.0), np.full(c, 100.0), np.zeros(c),
+                                          self.compliant_names)]
+            return blocks
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
         return [PointVariables("f_norm", np.zeros(n), np.full(n, upper), np.full(n, 0.05), self.names)]
 
@@ -72,10 +105,47 @@ class Muscles:
             guess = {"activation": np.clip(outputs[f"{self.name}_activation"], 0.0, 1.0)}
             if f"{self.name}_excitation" in outputs:
                 guess["excitation"] = np.clip(outputs[f"{self.name}_excitation"], 0.0, 1.0)
+            if self.compliant and f"{self.name}_tendon_force" in outputs:
+                guess["tendon_force"] = np.clip(outputs[f"{self.name}_tendon_force"]
+                                                / self.max_force[list(self.compliant), None], 0.0, 5.0)
             return guess
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
         force = outputs[f"{self.name}_force"]
         return {"f_norm": np.clip(force / self.max_force[:, None], 0.0, upper)}
+
+    def _compliant(self, inputs, u, lengths, lengthening, force, n_max, out_rows, derivatives, extra):
+        """Compliant-tendon muscles: force F_max F̃_T, fibre equilibrium as a path constraint, and the
+        fibre state as outputs."""
+        ft, rate = u["tendon_force"], u["tendon_force_rate"]
+        derivatives["tendon_force"] = rate
+        force, n_max = ca.SX(force), ca.SX(n_max)
+        residuals, fiber_lengths, fiber_velocities = [], [], []
+        for k, i in enumerate(self.compliant):
+            m = self.muscles[i]
+            args = (lengths[i], lengthening[i], ft[k], rate[k], self.tendon_strain)
+            residuals.append(equilibrium_residual(m, lengths[i], lengthening[i], u["activation"][i], ft[k], rate[k],
+                                                  self.tendon_strain))
+            l_fiber, v_fiber, cos_a = compliant_fiber_state(m, *args)
+            l_norm = l_fiber / m.optimal_fiber_length
+            v_norm = v_fiber / (m.max_contraction_velocity * m.optimal_fiber_length)
+            force[i] = m.max_isometric_force * ft[k]
+            # strength: what full activation would give at this fibre state
+            n_max[i] = m.max_isometric_force * (active_force_length(l_norm) * force_velocity(v_norm)
+                                                + passive_force_length(l_norm)) * cos_a
+            fiber_lengths.append(l_fiber)
+            fiber_velocities.append(v_fiber)
+        names = self.compliant_names
+        c = len(names)
+        out_rows.append(rows("fibre equilibrium", ca.vertcat(*residuals), [f"equilibrium {m}" for m in names], 0.0, 0.0))
+        extra += [
+            PointOutput(f"{self.name}_tendon_force", ft * ca.DM([self.muscles[i].max_isometric_force for i in self.compliant]),
+                        "N", ["muscle"], (c,), names, "tendon force of the compliant-tendon muscles"),
+            PointOutput(f"{self.name}_fiber_length", ca.vertcat(*fiber_lengths), "m", ["muscle"], (c,), names,
+                        "fibre length of the compliant-tendon muscles"),
+            PointOutput(f"{self.name}_fiber_velocity", ca.vertcat(*fiber_velocities), "m/s", ["muscle"], (c,), names,
+                        "fibre lengthening velocity of the compliant-tendon muscles"),
+        ]
+        return force, n_max
 
     def point(self, inputs, u: dict) -> PointContribution:
         nv = inputs.v.shape[0]
@@ -98,6 +168,9 @@ class Muscles:
             derivatives["activation"] = activation_derivative(activation, excitation, *self.time_constants)
             extra.append(PointOutput(f"{self.name}_excitation", excitation, "1", ["muscle"], (n,), self.names,
                                      "neural excitation e_i (control)", in_nlp=True))
+            if self.compliant:
+                force, n_max = self._compliant(inputs, u, lengths, lengthening, force, n_max, out_rows, derivatives,
+                                               extra)
         else:
             force = u["f_norm"] * max_force
             activation = u["f_norm"] if self.strength == "constant" else force / n_max

@@ -57,6 +57,7 @@ class GoalContext:
     body_weight: float              # N, the person only
     parameters: dict                # name -> MX scalar
     output_sizes: dict              # name -> rows of each point output the goals may read
+    state_derivatives: list = field(default_factory=list)   # output names of the element states' derivatives
     requested: dict = field(default_factory=dict)     # output name -> MX symbol (rows, K), filled lazily
     blocks: list = field(default_factory=list)
     variables: list = field(default_factory=list)

@@ -76,10 +76,14 @@ def _chosen(ctx, params) -> tuple[list, list]:
 
 
 def static_start(ctx, params):
-    """Start at rest, statically held: v = 0 and a = 0 at t = 0 for the optimized coordinates (or ``joints``)."""
+    """Start at rest, statically held: v = 0 and a = 0 at t = 0 for the optimized coordinates (or ``joints``),
+    and every element state steady (muscle activations, tendon forces: their derivatives 0 at t = 0)."""
     free, names = _chosen(ctx, params)
     ctx.constraint("static start v", ctx.v[free, 0], [f"v0 {n}" for n in names])
     ctx.constraint("static start a", ctx.a[free, 0], [f"a0 {n}" for n in names])
+    for derivative in ctx.state_derivatives:
+        rows = ctx.output(derivative)
+        ctx.constraint(f"static start {derivative}", rows[:, 0], [f"{derivative}(0) #{i}" for i in range(rows.shape[0])])
 
 
 def final_rest(ctx, params):

@@ -207,3 +207,52 @@ def strength(muscle: Muscle, l_mt, v_mt):
            * force_velocity(v_fiber / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)) * cos_a)
     lo, eps = STRENGTH_FLOOR, STRENGTH_SMOOTHING
     return muscle.max_isometric_force * 0.5 * (raw + lo + ca.sqrt((raw - lo) ** 2 + eps**2))
+
+
+# Tendon force-length f_T(l̃) = c1 exp(k_T (l̃ − c2)) − c3, k_T from the strain at F_max. De Groote et al. 2016
+# published c = (0.2, 0.995, 0.25), which is slightly negative at slack length; OpenSim 4.6's
+# DeGrooteFregly2016Muscle uses (0.2, 1, 0.2): zero at l̃ = 1 and one at 1 + strain (read off opensim 4.6:
+# f_T(1) = 0, f_T(1.049) = 1, f_T(1.01) = 0.0883). We use OpenSim's, the oracle of our tests.
+DG_TENDON = (0.2, 1.0, 0.2)
+TENDON_STRAIN = 0.049   # tendon strain at one normalized force (OpenSim's default)
+
+
+def tendon_stiffness(strain: float = TENDON_STRAIN) -> float:
+    """k_T such that f_T(1 + strain) = 1."""
+    c1, c2, c3 = DG_TENDON
+    return math.log((1.0 + c3) / c1) / (1.0 + strain - c2)
+
+
+def tendon_force_length(l_norm, strain: float = TENDON_STRAIN):
+    """Normalized tendon force at normalized tendon length l_T / l_ts."""
+    c1, c2, c3 = DG_TENDON
+    return c1 * ca.exp(tendon_stiffness(strain) * (l_norm - c2)) - c3
+
+
+def compliant_fiber_state(muscle: Muscle, l_mt, v_mt, tendon_force, tendon_force_rate,
+                          strain: float = TENDON_STRAIN):
+    """Compliant tendon, constant-thickness pennation, tendon force F̃_T as the state and its rate as
+    the control (De Groote et al. 2016's implicit form): returns (l_fiber, v_fiber, cos_alpha).
+
+    The tendon length follows from F̃_T by the inverse tendon curve, l_T = l_ts [ln((F̃_T + c3)/c1)/k_T + c2],
+    its velocity from the rate, v_T = l_ts Ḟ_T / (k_T (F̃_T + c3)); the fibre takes the rest of the path."""
+    c1, c2, c3 = DG_TENDON
+    k_t = tendon_stiffness(strain)
+    l_tendon = muscle.tendon_slack_length * (ca.log((tendon_force + c3) / c1) / k_t + c2)
+    v_tendon = muscle.tendon_slack_length * tendon_force_rate / (k_t * (tendon_force + c3))
+    h = muscle.optimal_fiber_length * math.sin(muscle.pennation_angle)
+    along = l_mt - l_tendon
+    l_fiber = ca.sqrt(h**2 + along**2 + 1e-12)
+    cos_a = along / l_fiber
+    return l_fiber, (v_mt - v_tendon) * cos_a, cos_a
+
+
+def equilibrium_residual(muscle: Muscle, l_mt, v_mt, activation, tendon_force, tendon_force_rate,
+                         strain: float = TENDON_STRAIN):
+    """F̃_T − [a f_L f_V + f_PE] cos α: zero when the fibre and the tendon carry the same force
+    (normalized by F_max; passive fibre force included, no fibre damping, as OpenSim's default)."""
+    l_fiber, v_fiber, cos_a = compliant_fiber_state(muscle, l_mt, v_mt, tendon_force, tendon_force_rate, strain)
+    l_norm = l_fiber / muscle.optimal_fiber_length
+    v_norm = v_fiber / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)
+    fiber = activation * active_force_length(l_norm) * force_velocity(v_norm) + passive_force_length(l_norm)
+    return tendon_force - fiber * cos_a

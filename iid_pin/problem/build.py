@@ -329,7 +329,8 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, joint_names=names, free_index=optimized,
                       elements={e.name: e for e in elements}, gravity=g, body_weight=body_weight,
                       parameters=param_symbols,
-                      output_sizes={n: output_size(o) for n, o in pm.outputs.items()})
+                      output_sizes={n: output_size(o) for n, o in pm.outputs.items()},
+                      state_derivatives=[d for _, _, d in pm.states])
     # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
     # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
     # through the linear solver's ordering on these non-convex problems) takes the same path.
