@@ -190,7 +190,7 @@ def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess
     nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
     make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
     if make is not None:
-        return make(spec.intervals, bounds, T, duration_guess, takeoff=release_final, nodes=nodes)
+        return make(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes)
     breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
     return bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
                    nodes=nodes, breaks=breaks)
@@ -256,17 +256,15 @@ def _guess_parts(traj, T, duration_guess, element_vars, pm, elements, guess, spe
     K = traj.n_points
     parts = [(traj.w, traj.w_lower, traj.w_upper, traj.w_guess),
              (T, [spec.duration_min], [spec.duration_max], [duration_guess])]
-    by_element = {e.name: e for e in elements}
     previous = {}
     if guess is not None:
+        outputs = {n: guess.at(v, traj.tau) for n, v in guess.outputs.items()}   # resampled once
         for e in elements:
-            values = e.guess_from({n: guess.at(v, traj.tau) for n, v in guess.outputs.items()})
-            previous.update({(e.name, b): v for b, v in values.items()})
+            previous.update({(e.name, b): v for b, v in e.guess_from(outputs).items()})
     for (name, block), symbol in zip(pm.variables, element_vars):
         start = previous.get((name, block.name))
         if start is None:
             start = np.repeat(block.guess[:, None], K, axis=1)
-        _ = by_element
         parts.append((ca.vec(symbol), np.tile(block.lower, K), np.tile(block.upper, K),
                       np.asarray(start, float).ravel(order="F")))
     return parts
@@ -372,7 +370,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     blocks += spline_holds
     blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
     blocks += _coordinate_blocks(spec, names, model, Q, V, {i: m[0] for i, m in explicit.items()}, drives, optimized,
-                                 [f"t={tau:.3f}T" for tau in traj.tau], [int(k) for k in traj.nodes])
+                                 ctx.point_labels(), [int(k) for k in traj.nodes])
     blocks += ctx.blocks
     # the goals' output symbols become slices of the point function's result
     symbols = [ctx.requested[n] for n in requested]

@@ -9,7 +9,7 @@ from iid_pin.problem.spec import ProblemSpec
 from iid_pin.result import Result, file_sha256, units_from_model
 from iid_pin.errors import UserError
 from iid_pin.solvers.ipopt import IpoptSolver, SolveOutcome
-from iid_pin.tasks.jump import jump_summary
+from iid_pin.tasks import REPORTS
 
 FIXED_OUTPUTS = ("com", "com_velocity", "tau_muscle", "tau_contact", "tau_reserve")
 
@@ -43,7 +43,8 @@ def _muscle_fields(built, out) -> dict:
 
 def _contact_fields(built, out) -> dict:
     """Contact arrays of every contact element: force, moment about its frame (zero for a point contact)
-    and centre of pressure (the foot's from its moment; a point contact's own position)."""
+    and centre of pressure (from the moment about the frame origin, for a contact that has one; else the
+    contact point itself)."""
     contacts = [e for e in built.elements if e.kind == "contact" and f"{e.name}_force" in out]
     if not contacts:
         return {}
@@ -103,8 +104,10 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
         model_sha256=file_sha256(spec.urdf), subject=spec.subject, gravity=gravity,
     )
     summary, units = {}, {}
-    if "jump" in spec.reports:
-        summary, units = jump_summary(result, built.body_weight, float(built.standing_com[2]))
+    for report in spec.reports:
+        values, value_units = REPORTS[report](result, built)
+        summary.update(values)
+        units.update(value_units)
     summary["objective"] = float(outcome.objective)
     units["objective"] = "1"
     return replace(result, summary=summary, summary_units=units)

@@ -10,9 +10,9 @@ from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.toml_reader import Table, read_toml, suggest
+from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 
-REPORTS = ("jump",)
 MODES = ("cost", "constraint")
 
 
@@ -236,7 +236,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     for report in reports:
         if report not in REPORTS:
             raise study.error("reports", f"unknown report {report!r}{suggest(report, REPORTS)}; "
-                                         f"known: {', '.join(REPORTS)}")
+                                         f"known: {', '.join(sorted(REPORTS))}")
     study.finish()
 
     model = root.table("model", required=True)

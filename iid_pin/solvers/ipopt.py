@@ -132,9 +132,3 @@ class IpoptSolver:
                             status=status, success=bool(stats.get("success", False)) and not interrupted,
                             iterations=int(stats.get("iter_count", progress.iteration)), wall_time=wall,
                             interrupted=interrupted)
-
-
-def solve_nlp(nlp: dict, x0, lbx, ubx, lbg, ubg, options: dict, progress_every: int = 10,
-              out=None, warm: bool = False, derivatives: dict | None = None, stop=None) -> SolveOutcome:
-    """Solve once with IPOPT (see IpoptSolver)."""
-    return IpoptSolver(nlp, lbg, ubg, options, derivatives, stop).run(x0, lbx, ubx, progress_every, out, warm)

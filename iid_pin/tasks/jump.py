@@ -28,6 +28,11 @@ def no_countermovement(ctx, params):
     ctx.constraint("no countermovement", ctx.output("com_velocity")[2, :], labels, 0.0, np.inf)
 
 
+def jump_report(result, built) -> tuple[dict, dict]:
+    """The jump summary of a solved problem (a ``REPORTS`` entry)."""
+    return jump_summary(result, built.body_weight, float(built.standing_com[2]))
+
+
 def jump_summary(result, body_weight: float, standing_com_height: float) -> tuple[dict, dict]:
     """Push-off time, take-off COM height and vertical velocity, apex and jump height, peak vertical GRF.
 

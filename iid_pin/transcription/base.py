@@ -86,17 +86,28 @@ def stack_columns(parts):
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1, order="F") for p in parts])
 
 
+def trapezoid_defects(x, xdot, h):
+    """x_{k+1} − x_k − h/2 (ẋ_k + ẋ_{k+1}) between consecutive points ((n, K) each, h (n, K−1) in s)."""
+    return x[:, 1:] - x[:, :-1] - h / 2 * (xdot[:, 1:] + xdot[:, :-1])
+
+
+def hermite_simpson_defects(x, xdot, h):
+    """(midpoint, Simpson) defects of x' = ẋ on nodes and midpoints (2N+1 points; h (n, N) in s): Hermite
+    interpolation at each midpoint and Simpson quadrature across each interval."""
+    k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
+    midpoint = x[:, m] - (x[:, k] + x[:, k1]) / 2 - h / 8 * (xdot[:, k] - xdot[:, k1])
+    simpson = x[:, k1] - x[:, k] - h / 6 * (xdot[:, k] + 4 * xdot[:, m] + xdot[:, k1])
+    return midpoint, simpson
+
+
 def state_defects(traj: Trajectory, x, xdot, T) -> tuple:
     """Defects of first-order states x' = xdot (each (n, K) at the trajectory's points): Hermite–Simpson
-    (midpoint interpolation and Simpson quadrature) when the points are nodes and midpoints, else the
-    trapezoidal rule between consecutive points. Returns (defects (column), names)."""
+    when the points are nodes and midpoints, else the trapezoidal rule between consecutive points.
+    Returns (defects (column), names)."""
     tau = traj.tau
     if traj.node_points is not None and len(traj.node_points) * 2 - 1 == traj.n_points:
         h = ca.repmat(ca.DM(np.diff(tau[::2])).T, x.shape[0], 1) * T
-        k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
-        midpoint = x[:, m] - (x[:, k] + x[:, k1]) / 2 - h / 8 * (xdot[:, k] - xdot[:, k1])
-        simpson = x[:, k1] - x[:, k] - h / 6 * (xdot[:, k] + 4 * xdot[:, m] + xdot[:, k1])
+        midpoint, simpson = hermite_simpson_defects(x, xdot, h)
         return ca.vertcat(ca.vec(midpoint), ca.vec(simpson)), ["state midpoint", "state simpson"]
     h = ca.repmat(ca.DM(np.diff(tau)).T, x.shape[0], 1) * T
-    trapezoid = x[:, 1:] - x[:, :-1] - h / 2 * (xdot[:, 1:] + xdot[:, :-1])
-    return ca.vec(trapezoid), ["state trapezoid"]
+    return ca.vec(trapezoid_defects(x, xdot, h)), ["state trapezoid"]

@@ -8,7 +8,8 @@ Hermite–Simpson), and the defects tie q and v to it. Time is τ·T with the fi
 import casadi as ca
 import numpy as np
 
-from iid_pin.transcription.base import JointBounds, Trajectory, linear_guess, stack_columns
+from iid_pin.transcription.base import (JointBounds, Trajectory, hermite_simpson_defects, linear_guess, stack_columns,
+                                        trapezoid_defects)
 
 
 def _point_variables(prefix: str, n: int, K: int, bounds: JointBounds, tau: np.ndarray, duration: float):
@@ -29,20 +30,21 @@ def _steps(nodes: np.ndarray, n: int, T: ca.MX) -> ca.MX:
 
 
 def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-                takeoff: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
+                release_final: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
     """Trapezoidal collocation on ``n_intervals`` intervals (N+1 constraint points), equal or at the given
     ``nodes`` (fractions of T, see base.mesh_nodes).
 
-    With ``takeoff`` the final point's acceleration is the take-off instant's: it enters inverse dynamics
-    at T only, and the last interval is integrated with the acceleration of the point before it."""
+    With ``release_final`` the final point's acceleration belongs to an instant (a take-off, a release): it
+    enters inverse dynamics at T only, and the last interval is integrated with the acceleration of the
+    point before it."""
     N = n_intervals
     n = len(bounds.names)
     tau = np.linspace(0.0, 1.0, N + 1) if nodes is None else np.asarray(nodes, dtype=float)
     q, v, a, w, lower, upper, guess = _point_variables("", n, N + 1, bounds, tau, duration_guess)
     h = _steps(tau, n, T)
-    a_kin = ca.horzcat(a[:, :-1], a[:, -2]) if takeoff else a
-    dq = q[:, 1:] - q[:, :-1] - h / 2 * (v[:, 1:] + v[:, :-1])
-    dv = v[:, 1:] - v[:, :-1] - h / 2 * (a_kin[:, 1:] + a_kin[:, :-1])
+    a_kin = ca.horzcat(a[:, :-1], a[:, -2]) if release_final else a
+    dq = trapezoid_defects(q, v, h)
+    dv = trapezoid_defects(v, a_kin, h)
     dtau = np.diff(tau)
     weights = np.zeros(N + 1)
     weights[:-1] += dtau / 2
@@ -53,13 +55,14 @@ def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess:
 
 
 def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-                    takeoff: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
+                    release_final: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
     """Separated Hermite–Simpson collocation: nodes and interval midpoints are constraint points (2N+1).
 
     q and v are variables at nodes and midpoints; the acceleration (the control) is a variable at the
     nodes and linear across each interval, a_mid = (a_k + a_k+1)/2, as in OpenSim Moco. Free midpoint
     accelerations would let a "+A at nodes, −A/2 at midpoints" pattern satisfy inverse dynamics point by
-    point without moving the body (Simpson's rule integrates it to zero).
+    point without moving the body (Simpson's rule integrates it to zero). ``release_final``: as in
+    trapezoidal.
     """
     N = n_intervals
     n = len(bounds.names)
@@ -81,17 +84,13 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
     spread[np.arange(N + 1), np.arange(0, 2 * N + 1, 2)] = 1.0
     spread[np.arange(N), np.arange(1, 2 * N, 2)] = 0.5
     spread[np.arange(1, N + 1), np.arange(1, 2 * N, 2)] = 0.5
-    if takeoff:
+    if release_final:
         spread[N, 2 * N - 1], spread[N - 1, 2 * N - 1] = 0.0, 1.0
     a = ca.mtimes(a_nodes, ca.sparsify(ca.DM(spread)))
-    a_kin = ca.horzcat(a[:, :-1], a_nodes[:, -2]) if takeoff else a
+    a_kin = ca.horzcat(a[:, :-1], a_nodes[:, -2]) if release_final else a
     h = _steps(node_tau, n, T)
-    k, m, k1 = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
-    # Hermite interpolation of q and v at the midpoints, then Simpson quadrature across each interval.
-    q_mid = q[:, m] - (q[:, k] + q[:, k1]) / 2 - h / 8 * (v[:, k] - v[:, k1])
-    v_mid = v[:, m] - (v[:, k] + v[:, k1]) / 2 - h / 8 * (a_kin[:, k] - a_kin[:, k1])
-    q_simpson = q[:, k1] - q[:, k] - h / 6 * (v[:, k] + 4 * v[:, m] + v[:, k1])
-    v_simpson = v[:, k1] - v[:, k] - h / 6 * (a_kin[:, k] + 4 * a_kin[:, m] + a_kin[:, k1])
+    q_mid, q_simpson = hermite_simpson_defects(q, v, h)
+    v_mid, v_simpson = hermite_simpson_defects(v, a_kin, h)
     dtau = np.diff(node_tau)
     weights = np.zeros(2 * N + 1)
     weights[0:-1:2] += dtau / 6
