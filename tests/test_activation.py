@@ -17,6 +17,7 @@ INTERVALS = 16
 
 def _problem(tmp_path, extra: str) -> Path:
     text = (ROOT / "problems" / "svj.toml").read_text().replace("../urdf/", f"{ROOT / 'urdf'}/")
+    text = text.replace('\nactivation = "dynamics"\n', '\nactivation = "bound"\n')    # the goal is for the bound form
     path = tmp_path / "svj_activation.toml"
     path.write_text(text.replace("[solver]", extra + "\n[solver]"))
     return path

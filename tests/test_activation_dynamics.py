@@ -64,6 +64,7 @@ def test_time_constants_at_the_extremes():
 
 def _problem(tmp_path, muscles: str) -> Path:
     text = (ROOT / "problems" / "svj.toml").read_text().replace("../urdf/", f"{ROOT / 'urdf'}/")
+    text = text.replace('\nactivation = "dynamics"\n', "\n")     # each test says which activation it wants
     path = tmp_path / "svj_dynamics.toml"
     path.write_text(text.replace('element = "muscles"\n', 'element = "muscles"\n' + muscles))
     return path

@@ -19,6 +19,8 @@ INTERVALS = 10
 
 def _svj(tmp_path, extra: str = "", replace: tuple = (), name: str = "variant.toml") -> Path:
     text = SVJ.read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
+    # the core's features do not depend on the muscle model: the bound form solves ~5x faster
+    text = text.replace('\nactivation = "dynamics"\n', '\nactivation = "bound"\n')
     for old, new in replace:
         assert old in text, old
         text = text.replace(old, new, 1)

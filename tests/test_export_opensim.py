@@ -36,6 +36,7 @@ C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])   # p_ours = 
 HAS_OPENSIM = importlib.util.find_spec("opensim") is not None
 JOINT_CENTRES = {"ankle_angle": "ankle_r", "knee_angle": "knee_r", "hip_flexion": "hip_r", "lumbar_extension": "lumbar"}
 DYNAMICS = ['forces.muscles.activation="dynamics"', 'forces.muscles.compliant_tendon=["soleus", "vasti"]']
+BOUND = ['forces.muscles.activation="bound"']      # the bundled jumps have activation dynamics
 
 
 def _solved(tmp_path_factory, name, method="hermite_simpson", overrides=()):
@@ -51,7 +52,7 @@ def _solved(tmp_path_factory, name, method="hermite_simpson", overrides=()):
 
 @pytest.fixture(scope="module")
 def svj(tmp_path_factory):
-    return _solved(tmp_path_factory, "svj")
+    return _solved(tmp_path_factory, "svj", overrides=BOUND)
 
 
 @pytest.fixture(scope="module")

@@ -59,7 +59,7 @@ def test_overrides_change_the_spec():
     assert foot.settings["friction"] == pytest.approx(0.6)
     weights = {g.name: g.weight for g in spec.goals}
     assert weights["jump_height"] == 2.0 and weights["muscle_effort"] == 0.01
-    assert weights["duration"] == 0.005            # untouched
+    assert weights["duration"] == 0.05             # untouched
 
 
 def test_effective_text_is_the_modified_problem():

@@ -17,6 +17,7 @@ from iid_pin.problem.toml_reader import suggest
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")
+RATE_ROW_SCALE = 0.01    # s: the activation-dynamics rows in activation per 10 ms
 MAX_FORCE_RATIO = 2.0   # eccentric force can exceed F_max (the force–velocity curve tops out near 1.8)
 
 
@@ -92,8 +93,11 @@ class Muscles:
         if n == 0:
             return []
         if self.activation == "dynamics":
+            bound = self._rate_bound
             blocks = [PointVariables("activation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
-                      PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names)]
+                      PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
+                      PointVariables("activation_rate", np.full(n, -bound), np.full(n, bound), np.zeros(n),
+                                     self.names)]
             c = len(self.compliant)
             if c:
                 # normalized tendon force F̃_T (a state) and its rate (the control), De Groote et al.'s implicit form
@@ -105,12 +109,21 @@ class Muscles:
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
         return [PointVariables("f_norm", np.zeros(n), np.full(n, upper), np.full(n, 0.05), self.names)]
 
+    @property
+    def _rate_bound(self) -> float:
+        """|da/dt| (1/s) never exceeds this: the rate factor is at most 1/(τ_a c) + c/τ_d with c = ½ + 3a/2
+        in [½, 2], times |e − a| ≤ 1."""
+        activation_time, deactivation_time, _ = self.time_constants
+        return 2.0 / activation_time + 2.0 / deactivation_time
+
     def guess_from(self, outputs: dict) -> dict:
         """Scaled variable values (size, K) from a previous solution's outputs."""
         if self.activation == "dynamics":
             guess = {"activation": np.clip(outputs[f"{self.name}_activation"], 0.0, 1.0)}
             if f"{self.name}_excitation" in outputs:
                 guess["excitation"] = np.clip(outputs[f"{self.name}_excitation"], 0.0, 1.0)
+                rate = np.array(activation_derivative(guess["activation"], guess["excitation"], *self.time_constants))
+                guess["activation_rate"] = np.clip(rate, -self._rate_bound, self._rate_bound)
             if self.compliant and f"{self.name}_tendon_force" in outputs:
                 guess["tendon_force"] = np.clip(outputs[f"{self.name}_tendon_force"]
                                                 / self.max_force[list(self.compliant), None], 0.0, 5.0)
@@ -169,7 +182,14 @@ class Muscles:
         if self.activation == "dynamics":
             activation, excitation = u["activation"], u["excitation"]
             force = activation * n_max
-            derivatives["activation"] = activation_derivative(activation, excitation, *self.time_constants)
+            # da/dt is a variable held to De Groote's dynamics by a path constraint (in units of 0.01 s), so the
+            # collocation defects stay linear in it: SVJ Hermite–Simpson N = 40/60/75 took 116/130/157
+            # iterations this way against 155/180/201 with the expression inside the defects.
+            rate = u["activation_rate"]
+            out_rows.append(rows("activation dynamics", RATE_ROW_SCALE * (rate - activation_derivative(
+                activation, excitation, *self.time_constants)), [f"activation rate {m}" for m in self.names],
+                0.0, 0.0))
+            derivatives["activation"] = rate
             extra.append(PointOutput(f"{self.name}_excitation", excitation, "1", ["muscle"], (n,), self.names,
                                      "neural excitation e_i (control)", in_nlp=True))
             if self.compliant:
