@@ -183,7 +183,7 @@ class Muscles:
             activation, excitation = u["activation"], u["excitation"]
             force = activation * n_max
             # da/dt is a variable held to De Groote's dynamics by a path constraint (in units of 0.01 s), so the
-            # collocation defects stay linear in it: SVJ Hermite–Simpson N = 40/60/75 took 116/130/157
+            # collocation defects stay linear in it: SVJ Hermite–Simpson N = 40/60/75 took 114/142/161
             # iterations this way against 155/180/201 with the expression inside the defects.
             rate = u["activation_rate"]
             out_rows.append(rows("activation dynamics", RATE_ROW_SCALE * (rate - activation_derivative(
