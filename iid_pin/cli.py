@@ -71,7 +71,7 @@ def run_bench(args) -> int:
     """``iid-pin bench``: time the bundled jump problems under every transcription."""
     from iid_pin.bench import run_benchmark
 
-    run_benchmark(args.problems, args.intervals, args.transcriptions)
+    run_benchmark(args.problems, args.intervals, args.transcriptions, overrides=args.overrides)
     return EXIT_OK
 
 
@@ -99,8 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="time the jump problems with each transcription")
     bench.add_argument("problems", nargs="*", help="problem files (default: problems/svj.toml problems/svja.toml)")
-    bench.add_argument("--intervals", type=int, default=50)
+    bench.add_argument("--intervals", type=int, nargs="+", default=[50], help="one or more mesh sizes")
     bench.add_argument("--transcriptions", nargs="*", default=["trapezoidal", "hermite_simpson", "bspline"])
+    bench.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a problem-file key, e.g. --set forces.muscles.activation=bound (repeatable)")
     bench.set_defaults(run=run_bench)
 
     from iid_pin.model import import_command

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark the squat-jump problems (SVJ, SVJA) under every transcription: `python scripts/bench.py [-N 50]`."""
+"""Benchmark the squat-jump problems (SVJ, SVJA) under every transcription: `python scripts/bench.py [-N 50 100 200] [--set KEY=VALUE]`."""
 
 import argparse
 
@@ -8,7 +8,8 @@ from iid_pin.bench import run_benchmark
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("problems", nargs="*")
-    parser.add_argument("-N", "--intervals", type=int, default=50)
+    parser.add_argument("-N", "--intervals", type=int, nargs="+", default=[50])
     parser.add_argument("--transcriptions", nargs="*", default=["trapezoidal", "hermite_simpson", "bspline"])
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
     args = parser.parse_args()
-    run_benchmark(args.problems or None, args.intervals, args.transcriptions)
+    run_benchmark(args.problems or None, args.intervals, args.transcriptions, overrides=args.set)

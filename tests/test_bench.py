@@ -1,0 +1,25 @@
+"""The benchmark command: several mesh sizes in one run, problem-file overrides applied to every solve."""
+
+from pathlib import Path
+
+from iid_pin.bench import run_benchmark
+from iid_pin.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SVJ = str(ROOT / "problems" / "svj.toml")
+
+
+def test_bench_rows_per_size_with_overrides():
+    lines = []
+    rows = run_benchmark([SVJ], [4, 6], ["trapezoidal"], out=lines.append,
+                         overrides=["forces.muscles.activation=bound"])
+    assert [r["intervals"] for r in rows] == [4, 6]
+    assert len(lines) == 3 and all(r["iterations"] > 0 for r in rows)
+    dynamics = run_benchmark([SVJ], 4, ["trapezoidal"], out=lambda line: None)
+    # activation dynamics add activation, excitation and rate variables per point: 3 x 12 muscles x 5 points
+    assert dynamics[0]["variables"] - rows[0]["variables"] == (3 - 1) * 12 * 5
+
+
+def test_bench_bad_override_exits_2(capsys):
+    assert main(["bench", SVJ, "--intervals", "4", "--set", "forces.muscles.activatio=bound"]) == 2
+    assert "did you mean 'activation'" in capsys.readouterr().err
