@@ -4,6 +4,7 @@ within budget and bounds, batched starting vertices, strict options."""
 import math
 import re
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -132,6 +133,8 @@ def test_no_feasible_start_is_reported():
 
 
 @pytest.mark.parametrize("lower,upper,x0,options,words", [
+    ([0.0, 0.0], [1.0, 1.0], None, ComplexOptions(restarts=-1), "restarts = -1"),
+    ([0.0, 0.0], [1.0, 1.0], None, ComplexOptions(time_limit=0.0), "time_limit = 0.0"),
     ([0.0, 0.0], [1.0, 1.0], None, ComplexOptions(k=2), "at least n + 1 = 3"),
     ([0.0, 0.0], [1.0, 1.0], None, ComplexOptions(budget=0), "budget = 0"),
     ([0.0, 0.0], [1.0, 1.0], None, ComplexOptions(budget=3), "less than the k = 4"),
@@ -143,3 +146,47 @@ def test_no_feasible_start_is_reported():
 def test_bad_options_raise_clear_errors(lower, upper, x0, options, words):
     with pytest.raises(ValueError, match=re.escape(words)):
         minimize(lambda x: 0.0, lower, upper, x0, options)
+
+
+def two_basins(x):
+    """A wide local minimum 0.3 at (-1, -1) and a narrow global one 0 at (1.5, 1.5)."""
+    return min(0.3 + 0.2 * ((x[0] + 1) ** 2 + (x[1] + 1) ** 2), 4 * ((x[0] - 1.5) ** 2 + (x[1] - 1.5) ** 2))
+
+
+def test_restart_from_the_best_vertex_leaves_a_local_minimum():
+    """Seed 5: the complex collapses into the wide basin; a fresh complex around its best vertex finds the
+    narrow one, and the next restart, no better, ends the run."""
+    plain = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5, budget=3000))
+    again = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5, budget=3000, restarts=5))
+    assert plain.converged and plain.value == pytest.approx(0.3, abs=1e-6)
+    assert again.converged and again.value == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(again.x, [1.5, 1.5], atol=1e-3)
+    # the first restart's complex: the converged best vertex among k - 1 fresh random points
+    fresh = again.history[plain.iterations + 1]
+    assert any(np.allclose(v, plain.x) for v in fresh.vertices) and fresh.point_spread > 0.1
+    assert again.evaluations < 3000 and len(again.history) == again.iterations + 1
+    best = [h.values.min() for h in again.history]
+    assert all(b2 <= b1 for b1, b2 in zip(best, best[1:]))
+
+
+def test_time_limit_ends_the_run_keeping_the_best():
+    calls = []
+
+    def slow(x):
+        calls.append(1)
+        time.sleep(0.01)
+        return post_office(x)
+
+    lower, upper = [0.0] * 3, [42.0] * 3
+    result = minimize(slow, lower, upper, [10.0] * 3, ComplexOptions(budget=5000, time_limit=0.3))
+    assert result.status == "Time_Limit_Reached" and not result.converged
+    assert len(calls) == result.evaluations < 5000 and result.value == np.nanmin(result.point_values)
+
+
+def test_restarts_stay_within_the_budget():
+    """A budget that runs out between a convergence and the fresh complex: no complex is started."""
+    first = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5))
+    budget = first.evaluations + 2                  # fewer than the k = 4 vertices of a fresh complex
+    result = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5, budget=budget, restarts=3))
+    assert result.status == "Budget_Exhausted" and result.evaluations == first.evaluations <= budget
+    assert result.value == first.value

@@ -71,6 +71,8 @@ class OuterSpec:
     budget: int
     seed: int
     workers: int                 # Dask worker processes for the starting vertices; 0: in this process
+    restarts: int = 0            # fresh complexes around the best vertex after convergence
+    time_limit: float | None = None   # s of wall time at most
 
 
 @dataclass
@@ -231,7 +233,11 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     budget = t.number("budget", 1000, integer=True)
     seed = t.number("seed", 0, low=0, integer=True)
     workers = t.number("workers", 2, low=0, high=256, integer=True)
+    restarts = t.number("restarts", 0, low=0, high=1000, integer=True)
+    time_limit = t.number("time_limit", None)
     t.finish()
+    if time_limit is not None and not time_limit > 0:
+        raise t.error("time_limit", f"the wall-time limit must be > 0 s, got {time_limit}")
     for name in names:
         if name not in by_name:
             raise t.error("parameters", f"unknown parameter {name!r}{suggest(name, by_name)}; the problem's "
@@ -265,7 +271,8 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
         raise t.error("term", 'is for criterion = "term"')
     if criterion == "max_max" and not any(e.element == "muscles" for e in elements):
         raise t.error("criterion", "max_max reads the muscle forces: the problem has no muscles element")
-    return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers)
+    return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers,
+                     restarts, time_limit)
 
 
 def _joint_origins(table: Table) -> dict:

@@ -133,3 +133,41 @@ def inner_gap(path, design: dict, intervals: int | None = None, overrides=()) ->
     names = list(design)
     e = evaluate(build_inner(spec), names, np.array([design[n] for n in names]), None, "max_max", None)
     return float("nan") if e.value is None else e.value
+
+
+@dataclass
+class Variant:
+    """The outer loop of a comparison run again under other settings (label: what changed)."""
+
+    label: str
+    outer: Side
+
+
+def variants(base: Comparison, path, settings: dict, intervals: int | None = None, overrides=(),
+             out=None) -> list:
+    """The outer loop of ``path`` once per entry of ``settings`` (label -> overrides on top of ``overrides``),
+    for the table against ``base``'s NLP solves."""
+    rows = []
+    for label, extra in settings.items():
+        spec = load_problem(path, intervals=intervals, overrides=[*overrides, *extra])
+        started = time.perf_counter()
+        result = solve_outer(spec, out=out)
+        h = result.outer
+        rows.append(Variant(label, Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters},
+                                        len(h.point_values), result.iterations, time.perf_counter() - started,
+                                        result.status)))
+    return rows
+
+
+def variant_table(base: Comparison, rows: list) -> str:
+    """A Markdown table of the variants against the better of ``base``'s NLP solves."""
+    best = base.single if base.single.value <= base.restart.value else base.restart
+    lines = [f"| {base.name} setting | criterion value | gap to the NLP's {best.value:.6f} | evaluations | "
+             "wall time s | status | largest design gap (of range) |", "|---|---|---|---|---|---|---|"]
+    for r in [Variant("file's settings", base.outer), *rows]:
+        gaps = {n: abs(r.outer.design[n] - best.design[n]) / (hi - lo) for n, (lo, hi) in base.bounds.items()}
+        worst = max(gaps, key=gaps.get)
+        lines.append(f"| {r.label} | {r.outer.value:.6f} | {(r.outer.value - best.value) / abs(best.value):+.2e} | "
+                     f"{r.outer.evaluations} | {r.outer.wall_time:.0f} | {r.outer.status} | "
+                     f"{gaps[worst]:.3f} ({worst}) |")
+    return "\n".join(lines)

@@ -21,7 +21,7 @@ INSIDE = 1e-6
 HALVINGS = 10
 
 CONVERGED, BUDGET, INTERRUPTED = "Converged", "Budget_Exhausted", "Interrupted_By_User"
-STALLED, NO_FEASIBLE_START = "Stalled", "No_Feasible_Start"
+STALLED, NO_FEASIBLE_START, TIME_LIMIT = "Stalled", "No_Feasible_Start", "Time_Limit_Reached"
 
 
 @dataclass(frozen=True)
@@ -35,6 +35,8 @@ class ComplexOptions:
     patience: int = 5            # iterations in a row with both spreads below tolerance to stop
     budget: int = 1000           # evaluations at most (the starting vertices included)
     seed: int = 0                # of the numpy Generator that scatters the starting vertices
+    restarts: int = 0            # after convergence: a fresh complex around the best vertex, this many times
+    time_limit: float | None = None   # s of wall time at most (checked between evaluations)
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,10 @@ def check_options(options: ComplexOptions, lower, upper, x0=None) -> tuple[np.nd
         raise ValueError(f"alpha = {options.alpha}: it must be > 0 (Box: 1.3)")
     if options.patience < 1 or options.value_tol < 0 or options.point_tol < 0:
         raise ValueError("patience must be >= 1 and the tolerances >= 0")
+    if options.restarts < 0:
+        raise ValueError(f"restarts = {options.restarts}: it must be >= 0")
+    if options.time_limit is not None and not options.time_limit > 0:
+        raise ValueError(f"time_limit = {options.time_limit}: it must be > 0 s")
     if x0 is not None:
         x0 = np.asarray(x0, float).ravel()
         if x0.size != n or np.any(x0 < lower) or np.any(x0 > upper):
@@ -116,8 +122,8 @@ def _value(v) -> float:
 class _Run:
     """The state of one minimization: evaluations so far and the archive of evaluated points."""
 
-    def __init__(self, fun, map_fn, budget: int, stop):
-        self.fun, self.map_fn, self.budget, self.stop = fun, map_fn, budget, stop
+    def __init__(self, fun, map_fn, budget: int, stop, deadline=None):
+        self.fun, self.map_fn, self.budget, self.stop, self.deadline = fun, map_fn, budget, stop, deadline
         self.points, self.values = [], []
 
     @property
@@ -141,11 +147,13 @@ class _Run:
 
 
 def _out_of_time(run) -> str:
-    """BUDGET or INTERRUPTED when the run must end now, else ""."""
+    """BUDGET, INTERRUPTED or TIME_LIMIT when the run must end now, else ""."""
     if run.left <= 0:
         return BUDGET
     if run.stopped():
         return INTERRUPTED
+    if run.deadline is not None and time.perf_counter() >= run.deadline:
+        return TIME_LIMIT
     return ""
 
 
@@ -169,8 +177,8 @@ def _start(run: _Run, lower, upper, k: int, x0, rng) -> tuple[np.ndarray | None,
         feasible = ~np.isnan(values)
         if not feasible.any():
             return None, None, NO_FEASIBLE_START
-        if run.stopped():
-            return vertices, values, INTERRUPTED
+        if _out_of_time(run):
+            return vertices, values, _out_of_time(run)
         centroid = vertices[feasible].mean(axis=0)
         best = vertices[int(np.nanargmin(values))]
         bad = [int(i) for i in np.flatnonzero(~feasible)][:run.left]
@@ -195,29 +203,14 @@ def _incomplete(run, vertices, values, status, started) -> ComplexResult:
                          [], points, np.array(run.values), time.perf_counter() - started)
 
 
-def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOptions(), map_fn=map,
-             stop=None, progress=None) -> ComplexResult:
-    """Minimize ``fun`` over the box [lower, upper] and its implicit constraints by Box's Complex method.
-
-    ``x0``: a feasible starting point (Box's first vertex), else all k vertices are random. ``map_fn(fun,
-    points)`` evaluates the starting vertices (default: one after the other). ``stop``: a threading.Event
-    that ends the run between evaluations, keeping the best vertex. ``progress(iteration)`` is called after
-    every iteration with its Iteration record."""
-    lower, upper, k = check_options(options, lower, upper, x0)
-    started = time.perf_counter()
-    rng = np.random.default_rng(options.seed)
-    run = _Run(fun, map_fn, options.budget, stop)
-    vertices, values, status = _start(run, lower, upper, k, None if x0 is None else np.asarray(x0, float), rng)
-    if status:
-        return _incomplete(run, vertices, values, status, started)
-    history = [Iteration(0, vertices.copy(), values.copy(), len(run.values), *spreads(vertices, values, lower, upper))]
-    if progress is not None:
-        progress(history[-1])
+def _iterate(run, vertices, values, lower, upper, options, history, progress) -> str:
+    """Box's iterations on the complex (changed in place) until it converges or must end; its status."""
+    k = len(values)
     calm = 0
     while True:
         status = CONVERGED if calm >= options.patience else _out_of_time(run)
         if status:
-            break
+            return status
         worst = int(np.argmax(values))
         others = np.arange(k) != worst
         centroid = vertices[others].mean(axis=0)
@@ -232,9 +225,7 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
             x = _retreat(x, centroid, best, tries)
             status = STALLED if x is None else _out_of_time(run)
             if status:
-                break
-        if status:
-            break
+                return status
         vertices[worst], values[worst] = x, value
         record = Iteration(len(history), vertices.copy(), values.copy(), len(run.values),
                            *spreads(vertices, values, lower, upper))
@@ -242,7 +233,53 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
         calm = calm + 1 if record.value_spread <= options.value_tol and record.point_spread <= options.point_tol else 0
         if progress is not None:
             progress(record)
-    best = int(np.argmin(values))
-    return ComplexResult(vertices[best].copy(), float(values[best]), status, status == CONVERGED, len(history) - 1,
-                         len(run.values), history, np.array(run.points), np.array(run.values),
-                         time.perf_counter() - started)
+
+
+def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOptions(), map_fn=map,
+             stop=None, progress=None) -> ComplexResult:
+    """Minimize ``fun`` over the box [lower, upper] and its implicit constraints by Box's Complex method.
+
+    ``x0``: a feasible starting point (Box's first vertex), else all k vertices are random. ``map_fn(fun,
+    points)`` evaluates the starting vertices (default: one after the other). ``stop``: a threading.Event
+    that ends the run between evaluations, keeping the best vertex. ``progress(iteration)`` is called after
+    every iteration with its Iteration record.
+
+    With ``options.restarts``, a converged complex is replaced by a fresh one, the best vertex and k − 1
+    new random points (Box's remedy for a complex that collapsed early, far from the optimum), until a
+    restart no longer improves the best value by more than ``value_tol`` (relative) or the restarts, the
+    budget or the time run out. The history runs on through the restarts."""
+    lower, upper, k = check_options(options, lower, upper, x0)
+    started = time.perf_counter()
+    rng = np.random.default_rng(options.seed)
+    deadline = None if options.time_limit is None else started + options.time_limit
+    run = _Run(fun, map_fn, options.budget, stop, deadline)
+    vertices, values, status = _start(run, lower, upper, k, None if x0 is None else np.asarray(x0, float), rng)
+    if status:
+        return _incomplete(run, vertices, values, status, started)
+    history = []
+    for restart in range(options.restarts + 1):
+        history.append(Iteration(len(history), vertices.copy(), values.copy(), len(run.values),
+                                 *spreads(vertices, values, lower, upper)))
+        if progress is not None:
+            progress(history[-1])
+        status = _iterate(run, vertices, values, lower, upper, options, history, progress)
+        best = int(np.argmin(values))
+        x, value = vertices[best].copy(), float(values[best])
+        if restart > 0 and value >= previous - options.value_tol * max(1.0, abs(previous)):
+            break                          # the fresh complex came back to the same best: accepted
+        if status != CONVERGED or restart == options.restarts:
+            break
+        previous = value
+        if run.left < k:
+            status = BUDGET                # not enough evaluations left for a fresh complex
+            break
+        fresh, fresh_values, start_status = _start(run, lower, upper, k, x, rng)
+        if start_status:                   # no whole fresh complex (budget, time, Ctrl-C): keep the best seen
+            status = start_status
+            if fresh_values is not None and np.nanmin(fresh_values, initial=np.inf) < value:
+                best = int(np.nanargmin(fresh_values))
+                x, value = fresh[best].copy(), float(fresh_values[best])
+            break
+        vertices, values = fresh, fresh_values
+    return ComplexResult(x, value, status, status == CONVERGED, len(history) - 1, len(run.values), history,
+                         np.array(run.points), np.array(run.values), time.perf_counter() - started)

@@ -100,7 +100,8 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     upper = np.array([by_name[n].upper for n in o.parameters])
     x0 = np.array([by_name[n].value for n in o.parameters])
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
-                             patience=o.patience, budget=o.budget, seed=o.seed)
+                             patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
+                             time_limit=o.time_limit)
     coarse, guess = coarse_guess(spec, out, stop)        # mesh continuation, as solve_problem does
     guess = guess if coarse is not None and coarse.converged else None
     inner = build_inner(spec, guess, stop)        # here: user errors of the build surface before any worker
@@ -141,7 +142,8 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
         point_iterations=[r.iterations for r in evaluator.records],
         point_wall_time=[r.wall_time for r in evaluator.records], value=evaluator.best.value,
         options={"k": k, "alpha": o.alpha, "value_tol": o.value_tol, "point_tol": o.point_tol,
-                 "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers})
+                 "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers,
+                 "restarts": o.restarts, "time_limit": o.time_limit or 0.0})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
