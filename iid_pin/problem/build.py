@@ -21,11 +21,12 @@ from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
-from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of
+from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of, spline_rows
 from iid_pin.problem.dependent import check_partition, consistent_guess, dependent_motion
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
+from iid_pin.problem.spline_design import check_bounds, control_names
 from iid_pin.transcription.base import JointBounds, mesh_nodes, state_defects
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
@@ -161,7 +162,10 @@ def _joint_bounds(spec, model, names, free, element_bounds: dict, hints=None) ->
                             f"[{np.degrees(lower[j]):.1f}, {np.degrees(upper[j]):.1f}]°",
                             file=spec.path, key="initial.posture_deg")
     free_names = [names[i] for i in free]
+    splines = {c.name for c in spec.coordinates if c.parameterization == "bspline"}
     for joint, (lo, hi) in element_bounds.items():
+        if joint in splines:
+            continue                     # a B-spline coordinate: its control points take the bound
         if joint not in free_names:
             raise UserError(f"joint {joint!r} is bounded by a force element but is not optimized (fixed?)",
                             file=spec.path, key="forces")
@@ -221,6 +225,13 @@ def _solved_joint(c, motion, Q, V, A, names):
                 rest = rest - weight * M[names.index(joint), :]
         rows.append(rest / c.combination[c.solve_for])
     return tuple(rows)
+
+
+def _element_limits(lo: float, hi: float, bound) -> tuple[float, float]:
+    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a heel that only lifts)."""
+    if bound is None:
+        return lo, hi
+    return (lo if bound[0] is None else max(lo, bound[0])), (hi if bound[1] is None else min(hi, bound[1]))
 
 
 def _limits(model, i) -> tuple[float, float]:
@@ -382,9 +393,14 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     explicit = {names.index(n): m for n, m in motions.items() if n in names}
     splines, spline_holds = [], []
     for c in spec.coordinates:
-        if c.parameterization == "bspline":
+        if c.parameterization == "bspline" and c.design:
+            i = names.index(c.name)
+            check_bounds(c, *_limits(model, i), element_bounds.get(c.name, (None, None))[0], spec.path)
+            explicit[i] = spline_rows(c, traj.tau, T, ca.horzcat(*[param_symbols[n] for n in control_names(c)]))
+        elif c.parameterization == "bspline":
             i = names.index(c.name)
             lo, hi = _limits(model, i)
+            lo, hi = _element_limits(lo, hi, element_bounds.get(c.name))
             start = spec.initial_posture.get(c.name, 0.0)
             previous = guess.at(guess.q[i], traj.tau) if guess is not None else None
             sym_c, c_lo, c_hi, c_guess, rows = bspline_motion(c, traj.tau, T, lo, hi, start,

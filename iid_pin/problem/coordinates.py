@@ -37,6 +37,10 @@ class CoordinateSpec:
     solve_for: str | None = None    # combination: the joint that makes the combination follow its motion exactly
     coefficients_of: str | None = None   # fourier: the coordinate whose coefficients this one shares
     shift: float = 0.0              # fourier: the series at t + shift/f (periods)
+    design: bool = False            # bspline: the control points are parameters (spline_design.py)
+    start_at_rest: bool = False     # design bspline: the first order − 1 control points are one parameter
+    bounds: tuple | None = None     # design bspline: (lower, upper) of every control point
+    guess: list | None = None       # design bspline: the control points' guesses
 
     def coefficient_names(self) -> list:
         """Fourier coefficient parameter names, A1..An, B1..Bn prefixed with the name of the coordinate that
@@ -68,7 +72,27 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
         raise t.error("control_points", f"must be >= order ({order})")
     periodic = t.boolean("periodic", False)
     offset = t.number("offset", 0.0)
+    design = t.boolean("design", False)
+    start_at_rest = t.boolean("start_at_rest", False)
+    bounds = t.raw("bounds")
+    spline_guess = t.raw("guess")
     t.finish()
+    design_keys = [k for k in ("design", "start_at_rest", "bounds", "guess") if k in t.data]
+    if kind != "bspline" and design_keys:
+        raise t.error(design_keys[0], f"{design_keys[0]} is for bspline coordinates, this one is {kind}")
+    if not design and [k for k in design_keys if k != "design"]:
+        key = next(k for k in design_keys if k != "design")
+        raise t.error(key, f"{key} is for control points that are parameters: add design = true")
+    if design:
+        bounds = _number_list(t, "bounds", bounds, 2, "[lower, upper] of the control points (rad or m)")
+        if bounds is None:
+            raise t.error("bounds", "design control points need bounds = [lower, upper] (rad or m): the outer "
+                                    "loop scatters its starting designs in them")
+        if not bounds[0] < bounds[1]:
+            raise t.error("bounds", f"lower ({bounds[0]}) must be < upper ({bounds[1]})")
+        spline_guess = _number_list(t, "guess", spline_guess, control_points, "the control points' guesses")
+        if start_at_rest and order < 3:
+            raise t.error("start_at_rest", f"order {order} has no acceleration to hold at rest: use order >= 3")
     if kind == "fixed" and value is None:
         raise t.error("value", "a fixed coordinate needs a value (rad or m)")
     if kind != "fixed" and value is not None:
@@ -112,7 +136,8 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
         if solve_for not in combination or combination[solve_for] == 0:
             raise t.error("solve_for", f"{solve_for!r} is not a joint of the combination (with a non-zero weight)")
     spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key,
-                          control_points, order, solve_for, coefficients_of, shift)
+                          control_points, order, solve_for, coefficients_of, shift, design, start_at_rest,
+                          None if bounds is None else tuple(bounds), spline_guess)
     parameters = []
     if kind == "fourier" and coefficients_of is None:
         for label, guesses in (("A", guess_a), ("B", guess_b)):
@@ -131,6 +156,16 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
                     raise t.error("A" if i < harmonics else "B", f"guess {start} exceeds bound {bound}")
                 parameters.append((pname, start, True, -bound, bound))
     return spec, parameters
+
+
+def _number_list(t, key: str, value, size: int, what: str):
+    """``value`` as a list of ``size`` finite numbers (None stays None), else an error naming ``key``."""
+    if value is None:
+        return None
+    if not (isinstance(value, list) and len(value) == size and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)):
+        raise t.error(key, f"must be a list of {size} finite numbers ({what}), got {value!r}")
+    return [float(v) for v in value]
 
 
 def share_coefficients(specs: list, t) -> list:
@@ -171,14 +206,20 @@ def bspline_motion(spec: CoordinateSpec, tau, T, lower: float, upper: float, sta
     Returns (c, lower, upper, guess, (q, v, a)); ``guess_q`` (values at ``tau``) is fitted by least squares,
     else the guess runs straight from ``start`` to ``end``."""
     n = spec.control_points
-    B0, B1, B2 = basis_matrices(n, spec.order, np.asarray(tau, float))
     c = ca.MX.sym(f"{spec.name}_control", 1, n)
-    rows = (ca.mtimes(c, ca.DM(B0.T)), ca.mtimes(c, ca.DM(B1.T)) / T, ca.mtimes(c, ca.DM(B2.T)) / T**2)
+    rows = spline_rows(spec, tau, T, c)
     if guess_q is not None:
+        B0 = basis_matrices(n, spec.order, np.asarray(tau, float))[0]
         guess, *_ = np.linalg.lstsq(B0, np.asarray(guess_q, float).ravel(), rcond=None)
     else:
         guess = start + (end - start) * np.linspace(0.0, 1.0, n)
     return ca.vec(c), np.full(n, lower), np.full(n, upper), np.clip(guess, lower, upper), rows
+
+
+def spline_rows(spec: CoordinateSpec, tau, T, c) -> tuple:
+    """(q, v, a) rows (1, K) of the clamped B-spline with control points ``c`` (1, n) at ``tau``."""
+    B0, B1, B2 = basis_matrices(spec.control_points, spec.order, np.asarray(tau, float))
+    return ca.mtimes(c, ca.DM(B0.T)), ca.mtimes(c, ca.DM(B1.T)) / T, ca.mtimes(c, ca.DM(B2.T)) / T**2
 
 
 def rows_of(Q, combination: dict, names: list) -> ca.MX:

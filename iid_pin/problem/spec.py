@@ -9,6 +9,7 @@ from iid_pin.errors import UserError
 from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
+from iid_pin.problem.spline_design import control_parameters
 from iid_pin.problem.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.solvers.criteria import CRITERIA
 from iid_pin.tasks import REPORTS
@@ -192,8 +193,10 @@ def _parameters(root: Table) -> list:
     return specs
 
 
-def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list]:
-    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients)."""
+def _coordinates(root: Table, fixed: dict, parameters: list, posture: dict, initial_free: list,
+                 final: dict) -> tuple[list, list]:
+    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients, design control
+    points)."""
     table = root.table("coordinates")
     specs, added = [], []
     taken = {p.name for p in parameters}
@@ -202,12 +205,19 @@ def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list
         if name in fixed:
             raise t.error("parameterization", f"{name!r} is also in model.fixed_joints: say it in one place")
         spec, declared = read_coordinate(name, t)
+        if spec.design:
+            held = name in posture and name not in initial_free
+            declared = control_parameters(spec, posture.get(name), held, final.get(name), t)
         for pname, value, free, lower, upper in declared:
             if pname in taken:
-                raise t.error("parameterization", f"its coefficient {pname!r} clashes with a parameter name")
+                raise t.error("parameterization", f"its parameter {pname!r} clashes with a parameter name")
             taken.add(pname)
-            origin = f"a Fourier coefficient of [coordinates.{name}]" + (
-                "" if free else ", fixed at 0 because it multiplies sin(ω_1 t) with ω_1 = 0")
+            if spec.design:
+                origin = f"a control point of [coordinates.{name}]" + (
+                    "" if free else ", fixed at the initial posture that [initial] holds")
+            else:
+                origin = f"a Fourier coefficient of [coordinates.{name}]" + (
+                    "" if free else ", fixed at 0 because it multiplies sin(ω_1 t) with ω_1 = 0")
             added.append(ParameterSpec(pname, value, free, lower, upper, "rad", origin))
         specs.append(spec)
     specs = share_coefficients(specs, table)
@@ -404,7 +414,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
 
     elements = _elements(root)
     parameters = _parameters(root)
-    coordinates, coefficients = _coordinates(root, fixed, parameters)
+    coordinates, coefficients = _coordinates(root, fixed, parameters, posture, free, final_posture)
     parameters += coefficients
     taken: set = set()
     goals = _goals(root.tables("objective"), "cost", taken) + _goals(root.tables("constraint"), "constraint", taken)

@@ -63,30 +63,35 @@ class Comparison:
         return self.outer.wall_time / self.single.wall_time
 
 
-def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
-    """Solve ``path`` (a file with ``[solver.outer]``) through its outer loop and as one NLP (allowed
-    ``SINGLE_MAX_ITER`` IPOPT iterations: the file's ``max_iter`` is the inner solves')."""
-    spec = load_problem(path, intervals=intervals, overrides=overrides)
-    single_spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+def single_nlp(path, intervals: int | None = None, overrides=()) -> tuple[Side, dict]:
+    """``path`` without its outer table, one NLP with the design free (``SINGLE_MAX_ITER`` IPOPT iterations:
+    the file's ``max_iter`` is the inner solves'), as a Side; and the design bounds by parameter."""
+    spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
     o = spec.outer
     by_name = {p.name: p for p in spec.parameters}
-    bounds = {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
-
     started = time.perf_counter()
-    single, _ = solve_problem(replace(single_spec, outer=None), out=None)
-    single_time = time.perf_counter() - started
-    single_value = CRITERIA[o.criterion](single, o.term)
+    single, _ = solve_problem(replace(spec, outer=None), out=None)
+    side = Side(CRITERIA[o.criterion](single, o.term), {n: single.parameters[n] for n in o.parameters}, 1,
+                single.iterations, time.perf_counter() - started, single.status)
+    return side, {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
 
+
+def outer_side(spec, out=None) -> Side:
+    """``spec`` through its outer loop, as a Side (wall time with the build)."""
     started = time.perf_counter()
-    outer = solve_outer(spec, out=out)
-    outer_time = time.perf_counter() - started
-    h = outer.outer
-    design = {n: outer.parameters[n] for n in o.parameters}
-    return Comparison(
-        spec.name, o.criterion,
-        Side(float(h.value), design, len(h.point_values), outer.iterations, outer_time, outer.status),
-        Side(single_value, {n: single.parameters[n] for n in o.parameters}, 1, single.iterations,
-             single_time, single.status), _restart(single_spec, design), bounds)
+    result = solve_outer(spec, out=out)
+    h = result.outer
+    return Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters}, len(h.point_values),
+                result.iterations, time.perf_counter() - started, result.status)
+
+
+def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
+    """Solve ``path`` (a file with ``[solver.outer]``) through its outer loop and as one NLP."""
+    spec = load_problem(path, intervals=intervals, overrides=overrides)
+    single, bounds = single_nlp(path, intervals, overrides)
+    outer = outer_side(spec, out)
+    single_spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+    return Comparison(spec.name, spec.outer.criterion, outer, single, _restart(single_spec, outer.design), bounds)
 
 
 def _restart(spec, design: dict) -> Side:
@@ -137,37 +142,26 @@ def inner_gap(path, design: dict, intervals: int | None = None, overrides=()) ->
 
 @dataclass
 class Variant:
-    """The outer loop of a comparison run again under other settings (label: what changed)."""
+    """The outer loop of a problem file under other settings (label: what changed)."""
 
     label: str
     outer: Side
 
 
-def variants(base: Comparison, path, settings: dict, intervals: int | None = None, overrides=(),
-             out=None) -> list:
-    """The outer loop of ``path`` once per entry of ``settings`` (label -> overrides on top of ``overrides``),
-    for the table against ``base``'s NLP solves."""
-    rows = []
-    for label, extra in settings.items():
-        spec = load_problem(path, intervals=intervals, overrides=[*overrides, *extra])
-        started = time.perf_counter()
-        result = solve_outer(spec, out=out)
-        h = result.outer
-        rows.append(Variant(label, Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters},
-                                        len(h.point_values), result.iterations, time.perf_counter() - started,
-                                        result.status)))
-    return rows
+def variants(path, settings: dict, intervals: int | None = None, overrides=(), out=None) -> list:
+    """The outer loop of ``path`` once per entry of ``settings`` (label -> overrides on top of ``overrides``)."""
+    return [Variant(label, outer_side(load_problem(path, intervals=intervals, overrides=[*overrides, *extra]), out))
+            for label, extra in settings.items()]
 
 
-def variant_table(base: Comparison, rows: list) -> str:
-    """A Markdown table of the variants against the better of ``base``'s NLP solves."""
-    best = base.single if base.single.value <= base.restart.value else base.restart
-    lines = [f"| {base.name} setting | criterion value | gap to the NLP's {best.value:.6f} | evaluations | "
+def variant_table(name: str, reference: Side, bounds: dict, rows: list) -> str:
+    """A Markdown table of the variants against ``reference`` (an NLP's optimum)."""
+    lines = [f"| {name} setting | criterion value | gap to the NLP's {reference.value:.6f} | evaluations | "
              "wall time s | status | largest design gap (of range) |", "|---|---|---|---|---|---|---|"]
-    for r in [Variant("file's settings", base.outer), *rows]:
-        gaps = {n: abs(r.outer.design[n] - best.design[n]) / (hi - lo) for n, (lo, hi) in base.bounds.items()}
+    for r in rows:
+        gaps = {n: abs(r.outer.design[n] - reference.design[n]) / (hi - lo) for n, (lo, hi) in bounds.items()}
         worst = max(gaps, key=gaps.get)
-        lines.append(f"| {r.label} | {r.outer.value:.6f} | {(r.outer.value - best.value) / abs(best.value):+.2e} | "
-                     f"{r.outer.evaluations} | {r.outer.wall_time:.0f} | {r.outer.status} | "
+        lines.append(f"| {r.label} | {r.outer.value:.6f} | {(r.outer.value - reference.value) / abs(reference.value):+.2e}"
+                     f" | {r.outer.evaluations} | {r.outer.wall_time:.0f} | {r.outer.status} | "
                      f"{gaps[worst]:.3f} ({worst}) |")
     return "\n".join(lines)

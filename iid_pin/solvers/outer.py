@@ -12,7 +12,6 @@ from dataclasses import replace
 import numpy as np
 
 from iid_pin.errors import UserError
-from iid_pin.problem.solve import coarse_guess
 from iid_pin.result import OuterHistory, Result
 from iid_pin.solvers.complex import ComplexOptions, minimize
 from iid_pin.solvers.inner import Evaluation, build_inner, evaluate
@@ -102,9 +101,9 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
                              patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
                              time_limit=o.time_limit)
-    coarse, guess = coarse_guess(spec, out, stop)        # mesh continuation, as solve_problem does
-    guess = guess if coarse is not None and coarse.converged else None
-    inner = build_inner(spec, guess, stop)        # here: user errors of the build surface before any worker
+    # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
+    # design too, and hand every inner solve the single NLP's answer as its start.
+    inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
     if stop is not None and stop.is_set():
         raise KeyboardInterrupt                    # Ctrl-C before anything was evaluated: nothing to keep
     k = o.k or 2 * len(o.parameters)
@@ -114,7 +113,7 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
         print(f"{spec.name}: complex over {', '.join(o.parameters)}, criterion {o.criterion}"
               f"{'' if o.term is None else ' ' + o.term}, {k} vertices (evaluated {where}), "
               f"budget {o.budget}", file=out, flush=True)
-    with _pool(o.workers, client, spec, guess) as pool:
+    with _pool(o.workers, client, spec, None) as pool:
         evaluator = OuterEvaluator(inner, o, lower, upper, pool, stop)
         run = minimize(evaluator, lower, upper, x0, options, map_fn=evaluator.many, stop=stop,
                        progress=_progress(out, started))
