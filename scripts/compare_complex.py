@@ -4,22 +4,30 @@
 and the single IPOPT NLP with the design free, for p = q = 2 and max-max, and prints the table
 (docs/formulation.md, "The seed's pedaling optimization both ways"). `--max-max-study` runs the max-max
 Complex instead under other settings, restarts from the best vertex, another seed, more vertices
-(MAX_MAX_STUDY), against the NLP."""
+(MAX_MAX_STUDY), against the NLP. `--jump [--jump-budget 5000] [--time-limit 1800]`: the seed's jump
+optimization both ways instead (problems/svj_complex.toml against svj.toml, bspline, 12 control points)."""
 
 import argparse
 import sys
 
 from iid_pin.solvers.compare import compare, inner_gap, single_nlp, table, variant_table, variants
+from iid_pin.solvers.compare_jump import compare_jump, jump_table
 
 PROBLEMS = ("problems/pedaling_complex.toml", "problems/pedaling_complex_max_max.toml")
-#: the max-max settings tried against its local optima (label -> overrides; budgets in evaluations)
+JUMP, JUMP_NLP = "problems/svj_complex.toml", "problems/svj.toml"
+JUMP_NLP_SETTINGS = ("transcription.method=bspline", "transcription.control_points=12")
+#: the max-max settings tried against its local optima (label -> overrides; budgets in evaluations), all with
+#: the point functions compiled to C (the files: CasADi's virtual machine; same numbers, inner solves ~6x faster)
 MAX_MAX_STUDY = {
+    "seed 0 (the file's settings)": ["solver.outer.budget=1500"],
     "seed 0, restarts (up to 6), point_tol 1e-3, value_tol 1e-5": [
         "solver.outer.restarts=6", "solver.outer.point_tol=1e-3", "solver.outer.value_tol=1e-5",
-        "solver.outer.budget=2500", "solver.outer.time_limit=1200"],
-    "seed 1": ["solver.outer.seed=1", "solver.outer.budget=1500", "solver.outer.time_limit=600"],
-    "seed 0, k = 28": ["solver.outer.k=28", "solver.outer.budget=1500", "solver.outer.time_limit=600"],
+        "solver.outer.budget=4000"],
+    "seed 1": ["solver.outer.seed=1", "solver.outer.budget=1500"],
+    "seed 2": ["solver.outer.seed=2", "solver.outer.budget=1500"],
+    "seed 0, k = 28": ["solver.outer.k=28", "solver.outer.budget=3000"],
 }
+STUDY_SETTINGS = ["solver.compile=true", "solver.outer.time_limit=900"]
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
@@ -28,11 +36,20 @@ if __name__ == "__main__":
     parser.add_argument("--budget", type=int, default=None, help="the Complex method's evaluations (files: 300)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
     parser.add_argument("--max-max-study", action="store_true", help="the max-max settings of MAX_MAX_STUDY")
+    parser.add_argument("--jump", action="store_true", help="the jump both ways (svj_complex.toml, svj.toml)")
+    parser.add_argument("--jump-budget", type=int, default=None, help="the jump Complex's evaluations (file: 5000)")
+    parser.add_argument("--time-limit", type=float, default=None, help="the jump Complex's wall time, s (file: 1800)")
     args = parser.parse_args()
+    if args.jump:
+        extra = ([f"solver.outer.budget={args.jump_budget}"] if args.jump_budget else []) + \
+            ([f"solver.outer.time_limit={args.time_limit}"] if args.time_limit else [])
+        print(jump_table(compare_jump(JUMP, JUMP_NLP, JUMP_NLP_SETTINGS, [*args.set, *extra], out=sys.stdout)))
+        sys.exit(0)
     overrides = args.set + ([f"solver.outer.budget={args.budget}"] if args.budget else [])
     if args.max_max_study:       # the NLP's optimum, then the Complex under each setting
-        reference, bounds = single_nlp(PROBLEMS[1], args.intervals, args.set)
-        study = variants(PROBLEMS[1], MAX_MAX_STUDY, args.intervals, args.set, out=sys.stdout)
+        settings = [*STUDY_SETTINGS, *args.set]
+        reference, bounds = single_nlp(PROBLEMS[1], args.intervals, settings)
+        study = variants(PROBLEMS[1], MAX_MAX_STUDY, args.intervals, settings, out=sys.stdout)
         print(variant_table("max-max", reference, bounds, study), flush=True)
         sys.exit(0)
     rows = [compare(p, args.intervals, overrides, out=sys.stdout) for p in args.problems or PROBLEMS]

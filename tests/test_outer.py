@@ -200,6 +200,8 @@ def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     (_outer("max_max", 0) + "[parameters.no_upper]\nfree = true\nlower = 0.0\n", "parameters.no_upper.upper",
      "needs lower and upper bounds"),
     (_outer("peak", 0), "solver.outer.criterion", "known: max_max, objective, term"),
+    (_outer("max_max", 0, "restarts = -1\n"), "solver.outer.restarts", "must be >= 0"),
+    (_outer("max_max", 0, "time_limit = 0.0\n"), "solver.outer.time_limit", "must be > 0 s"),
 ])
 def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, key, words):
     path = _write(tmp_path, "muscle_effort", outer)

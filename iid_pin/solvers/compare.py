@@ -3,7 +3,7 @@ Complex method around the inner problem and IPOPT with the design parameters fre
 its outer table), and the table of criterion, design, effort and wall time."""
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ SINGLE_MAX_ITER = 1000
 @dataclass
 class Side:
     """One way of solving: criterion, design, evaluations (inner solves; 1 for the NLP), iterations,
-    wall time (build included), status."""
+    wall time (build included), status, and the solution's report (Result.summary)."""
 
     value: float
     design: dict
@@ -28,6 +28,7 @@ class Side:
     iterations: int
     wall_time: float
     status: str
+    summary: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -72,7 +73,7 @@ def single_nlp(path, intervals: int | None = None, overrides=()) -> tuple[Side, 
     started = time.perf_counter()
     single, _ = solve_problem(replace(spec, outer=None), out=None)
     side = Side(CRITERIA[o.criterion](single, o.term), {n: single.parameters[n] for n in o.parameters}, 1,
-                single.iterations, time.perf_counter() - started, single.status)
+                single.iterations, time.perf_counter() - started, single.status, dict(single.summary))
     return side, {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
 
 
@@ -82,7 +83,7 @@ def outer_side(spec, out=None) -> Side:
     result = solve_outer(spec, out=out)
     h = result.outer
     return Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters}, len(h.point_values),
-                result.iterations, time.perf_counter() - started, result.status)
+                result.iterations, time.perf_counter() - started, result.status, dict(result.summary))
 
 
 def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
