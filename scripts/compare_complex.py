@@ -10,7 +10,8 @@ optimization both ways instead (problems/svj_complex.toml against svj.toml, bspl
 import argparse
 import sys
 
-from iid_pin.solvers.compare import compare, inner_gap, single_nlp, table, variant_table, variants
+from iid_pin.solvers.compare import (compare, inner_gap, multistart, multistart_table, single_nlp, table,
+                                     variant_table, variants)
 from iid_pin.solvers.compare_jump import compare_jump, jump_table
 
 PROBLEMS = ("problems/pedaling_complex.toml", "problems/pedaling_complex_max_max.toml")
@@ -27,6 +28,8 @@ MAX_MAX_STUDY = {
     "seed 2": ["solver.outer.seed=2", "solver.outer.budget=1500"],
     "seed 0, k = 28": ["solver.outer.k=28", "solver.outer.budget=3000"],
 }
+#: random designs the max-max NLP starts from, to map its local optima
+MULTISTARTS = 30
 STUDY_SETTINGS = ["solver.compile=true", "solver.outer.time_limit=900"]
 
 if __name__ == "__main__":
@@ -51,6 +54,7 @@ if __name__ == "__main__":
         reference, bounds = single_nlp(PROBLEMS[1], args.intervals, settings)
         study = variants(PROBLEMS[1], MAX_MAX_STUDY, args.intervals, settings, out=sys.stdout)
         print(variant_table("max-max", reference, bounds, study), flush=True)
+        print(multistart_table("max-max", multistart(PROBLEMS[1], MULTISTARTS, 0, args.intervals, settings)))
         sys.exit(0)
     rows = [compare(p, args.intervals, overrides, out=sys.stdout) for p in args.problems or PROBLEMS]
     print(table(rows))

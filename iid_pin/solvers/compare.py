@@ -97,14 +97,49 @@ def compare(path, intervals: int | None = None, overrides=(), out=None) -> Compa
 
 def _restart(spec, design: dict) -> Side:
     """The single NLP from the solution at ``design`` (solved with the design fixed, then freed)."""
-    started = time.perf_counter()
+    return restarts_from(spec, [design])[0]
+
+
+def restarts_from(spec, designs: list) -> list:
+    """The single NLP from the solution at each of ``designs`` (solved with it fixed, then freed; one build)."""
     prepared = PreparedProblem(build_problem(replace(spec, outer=None)))
-    fixed = prepared.solve(parameters=design)
-    result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
     o = spec.outer
-    value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
-    return Side(value, {n: result.parameters[n] for n in o.parameters}, 2, fixed.iterations + result.iterations,
-                time.perf_counter() - started, result.status)
+    sides = []
+    for design in designs:
+        started = time.perf_counter()
+        fixed = prepared.solve(parameters=design)
+        result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
+        value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
+        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 2,
+                          fixed.iterations + result.iterations, time.perf_counter() - started, result.status))
+    return sides
+
+
+def multistart(path, count: int, seed: int = 0, intervals: int | None = None, overrides=()) -> list:
+    """The single NLP of ``path`` from ``count`` designs drawn uniformly within the bounds (seeded): where
+    its local optima lie."""
+    spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+    by_name = {p.name: p for p in spec.parameters}
+    rng = np.random.default_rng(seed)
+    names = spec.outer.parameters
+    designs = [{n: by_name[n].lower + u * (by_name[n].upper - by_name[n].lower) for n, u in zip(names, row)}
+               for row in rng.random((count, len(names)))]
+    return restarts_from(spec, designs)
+
+
+def multistart_table(name: str, sides: list, digits: int = 5) -> str:
+    """The local optima the starts reached (values rounded to ``digits``), how often, and the failures."""
+    found = {}
+    for s in sides:
+        if np.isfinite(s.value):
+            found.setdefault(round(s.value, digits), []).append(s)
+    lines = [f"| {name}: NLP local optimum | starts that reach it | median wall time s |", "|---|---|---|"]
+    for value in sorted(found):
+        lines.append(f"| {value:.{digits}f} | {len(found[value])} | "
+                     f"{np.median([s.wall_time for s in found[value]]):.1f} |")
+    failed = [s for s in sides if not np.isfinite(s.value)]
+    lines.append(f"| failed (the design fixed or freed) | {len(failed)} | – |")
+    return "\n".join(lines)
 
 
 def table(rows: list) -> str:
