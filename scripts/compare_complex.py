@@ -29,7 +29,7 @@ MAX_MAX_STUDY = {
     "seed 0, k = 28": ["solver.outer.k=28", "solver.outer.budget=3000"],
 }
 #: random designs the max-max NLP starts from, to map its local optima
-MULTISTARTS = 30
+MULTISTARTS = 20
 STUDY_SETTINGS = ["solver.compile=true", "solver.outer.time_limit=900"]
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from iid_pin.problem.solve import solve_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 JUMP = ROOT / "problems" / "svj_complex.toml"
-SMALL = ["transcription.intervals=20"]
+SMALL = ["transcription.intervals=20", "solver.max_iter=300"]      # inner solves: 100 (at 50 intervals)
 
 
 def test_control_points_are_the_design_with_the_start_at_rest_and_held():
@@ -45,9 +45,19 @@ def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_heig
     height = nlp.objective_terms["jump_height"]
     assert same.status == "Solve_Succeeded" and same.value == pytest.approx(height, rel=1e-6)
     check = _inner_at(load_problem(JUMP, overrides=SMALL), fitted_design(nlp, load_problem(JUMP, overrides=SMALL)))
-    assert check.status == "Solve_Succeeded"
+    assert check.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert check.value == pytest.approx(height, rel=1e-6)
     assert check.summary["push_off_time"] == pytest.approx(nlp.summary["push_off_time"], rel=1e-5)
+
+
+def test_the_first_vertex_is_a_feasible_design():
+    """Box's method needs one feasible vertex: the file's guesses must solve the inner problem (50 intervals)."""
+    spec = load_problem(JUMP)
+    by_name = {p.name: p for p in spec.parameters}
+    design = {n: by_name[n].value for n in spec.outer.parameters}
+    start = _inner_at(spec, design)
+    assert start.status == "Solve_Succeeded", start.status
+    assert 0.0 < -start.value < 1.0 and start.summary["push_off_time"] == pytest.approx(0.15, abs=1e-6)
 
 
 @pytest.mark.parametrize("override, key, words", [

@@ -116,15 +116,25 @@ def restarts_from(spec, designs: list) -> list:
 
 
 def multistart(path, count: int, seed: int = 0, intervals: int | None = None, overrides=()) -> list:
-    """The single NLP of ``path`` from ``count`` designs drawn uniformly within the bounds (seeded): where
-    its local optima lie."""
+    """The single NLP of ``path``, cold, from ``count`` designs drawn uniformly within the bounds (seeded; the
+    rest of the built guess unchanged): where its local optima lie."""
     spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
     by_name = {p.name: p for p in spec.parameters}
-    rng = np.random.default_rng(seed)
-    names = spec.outer.parameters
-    designs = [{n: by_name[n].lower + u * (by_name[n].upper - by_name[n].lower) for n, u in zip(names, row)}
-               for row in rng.random((count, len(names)))]
-    return restarts_from(spec, designs)
+    prepared = PreparedProblem(build_problem(replace(spec, outer=None)))
+    built, start = prepared.built, prepared.built.x0.copy()
+    o = spec.outer
+    sides = []
+    for row in np.random.default_rng(seed).random((count, len(o.parameters))):
+        built.x0 = start.copy()
+        for n, u in zip(o.parameters, row):
+            built.x0[built.parameter_index[n]] = by_name[n].lower + u * (by_name[n].upper - by_name[n].lower)
+        started = time.perf_counter()
+        result = prepared.solve()
+        value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
+        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 1, result.iterations,
+                          time.perf_counter() - started, result.status))
+    built.x0 = start
+    return sides
 
 
 def multistart_table(name: str, sides: list, digits: int = 5) -> str:
@@ -138,7 +148,7 @@ def multistart_table(name: str, sides: list, digits: int = 5) -> str:
         lines.append(f"| {value:.{digits}f} | {len(found[value])} | "
                      f"{np.median([s.wall_time for s in found[value]]):.1f} |")
     failed = [s for s in sides if not np.isfinite(s.value)]
-    lines.append(f"| failed (the design fixed or freed) | {len(failed)} | – |")
+    lines.append(f"| failed | {len(failed)} | – |")
     return "\n".join(lines)
 
 
