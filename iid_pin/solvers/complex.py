@@ -246,7 +246,7 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
 
     With ``options.restarts``, a converged complex is replaced by a fresh one, the best vertex and k − 1
     new random points (Box's remedy for a complex that collapsed early, far from the optimum), until a
-    restart no longer improves the best value by more than ``value_tol`` (relative) or the restarts, the
+    restart no longer improves the best value by more than ``value_tol``·max(1, |best|), or the restarts, the
     budget or the time run out. The history runs on through the restarts."""
     lower, upper, k = check_options(options, lower, upper, x0)
     started = time.perf_counter()
