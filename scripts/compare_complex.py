@@ -4,8 +4,9 @@
 and the single IPOPT NLP with the design free, for p = q = 2 and max-max, and prints the table
 (docs/formulation.md, "The seed's pedaling optimization both ways"). `--max-max-study` runs the max-max
 Complex instead under other settings, restarts from the best vertex, another seed, more vertices
-(MAX_MAX_STUDY), against the NLP. `--jump [--jump-budget 5000] [--time-limit 1800]`: the seed's jump
-optimization both ways instead (problems/svj_complex.toml against svj.toml, bspline, 12 control points)."""
+(MAX_MAX_STUDY), against the NLP, and the NLP from 20 random designs (its local optima).
+`--jump [--jump-budget 5000] [--time-limit 1800]`: the seed's jump optimization both ways instead
+(problems/svj_complex.toml against svj.toml, bspline, 12 control points)."""
 
 import argparse
 import sys

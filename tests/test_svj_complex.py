@@ -10,11 +10,11 @@ import pytest
 
 from iid_pin.errors import UserError
 from iid_pin.problem.build import build_problem
+from iid_pin.problem.solve import solve_problem
 from iid_pin.problem.spec import load_problem
 from iid_pin.problem.spline_design import control_names
 from iid_pin.solvers.compare import single_nlp
-from iid_pin.solvers.compare_jump import fitted_design, _inner_at
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solvers.compare_jump import fitted_design, inner_at
 
 ROOT = Path(__file__).resolve().parents[1]
 JUMP = ROOT / "problems" / "svj_complex.toml"
@@ -44,7 +44,7 @@ def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_heig
     same, _ = single_nlp(JUMP, overrides=SMALL)
     height = nlp.objective_terms["jump_height"]
     assert same.status == "Solve_Succeeded" and same.value == pytest.approx(height, rel=1e-6)
-    check = _inner_at(load_problem(JUMP, overrides=SMALL), fitted_design(nlp, load_problem(JUMP, overrides=SMALL)))
+    check = inner_at(load_problem(JUMP, overrides=SMALL), fitted_design(nlp, load_problem(JUMP, overrides=SMALL)))
     assert check.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert check.value == pytest.approx(height, rel=1e-6)
     assert check.summary["push_off_time"] == pytest.approx(nlp.summary["push_off_time"], rel=1e-5)
@@ -55,7 +55,7 @@ def test_the_first_vertex_is_a_feasible_design():
     spec = load_problem(JUMP)
     by_name = {p.name: p for p in spec.parameters}
     design = {n: by_name[n].value for n in spec.outer.parameters}
-    start = _inner_at(spec, design)
+    start = inner_at(spec, design)
     assert start.status == "Solve_Succeeded", start.status
     assert 0.0 < -start.value < 1.0 and start.summary["push_off_time"] == pytest.approx(0.15, abs=1e-6)
 

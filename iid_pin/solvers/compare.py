@@ -207,7 +207,7 @@ def variant_table(name: str, reference: Side, bounds: dict, rows: list) -> str:
     for r in rows:
         gaps = {n: abs(r.outer.design[n] - reference.design[n]) / (hi - lo) for n, (lo, hi) in bounds.items()}
         worst = max(gaps, key=gaps.get)
-        lines.append(f"| {r.label} | {r.outer.value:.6f} | {(r.outer.value - reference.value) / abs(reference.value):+.2e}"
-                     f" | {r.outer.evaluations} | {r.outer.wall_time:.0f} | {r.outer.status} | "
-                     f"{gaps[worst]:.3f} ({worst}) |")
+        gap = (r.outer.value - reference.value) / abs(reference.value)
+        lines.append(f"| {r.label} | {r.outer.value:.6f} | {gap:+.2e} | {r.outer.evaluations} | "
+                     f"{r.outer.wall_time:.0f} | {r.outer.status} | {gaps[worst]:.3f} ({worst}) |")
     return "\n".join(lines)

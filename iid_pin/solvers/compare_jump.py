@@ -66,7 +66,7 @@ def fitted_design(result, spec) -> dict:
     return design
 
 
-def _inner_at(spec, design: dict) -> Side:
+def inner_at(spec, design: dict) -> Side:
     """The inner problem of ``spec`` (cold start) at ``design``."""
     o = spec.outer
     started = time.perf_counter()
@@ -88,7 +88,7 @@ def compare_jump(path, nlp_path, nlp_overrides=(), overrides=(), out=None) -> Ju
     nlp = Side(CRITERIA[o.criterion](result, o.term), {}, 1, result.iterations, time.perf_counter() - started,
                result.status, dict(result.summary))
     same_file, bounds = single_nlp(path, overrides=overrides)
-    check = _inner_at(spec, fitted_design(result, spec))
+    check = inner_at(spec, fitted_design(result, spec))
     return JumpComparison(nlp, same_file, check, outer_side(spec, out), bounds)
 
 
