@@ -10,7 +10,7 @@ import pytest
 
 from iid_pin.errors import UserError
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers.compare import compare
+from iid_pin.solvers.compare import Side, Variant, compare, multistart_table, variant_table
 
 ROOT = Path(__file__).resolve().parents[1]
 # a box around both optima (the file's: M_DPtop in ±20 N m, alpha_M in ±pi); the inner NLP optimizes the
@@ -45,3 +45,16 @@ def test_bad_outer_settings_of_the_pedaling_files_are_user_errors(name, override
         load_problem(ROOT / "problems" / name, overrides=[override])
     if "B1" in override:       # not "declare it free": B1 is fixed by the series' form
         assert "multiplies sin" in str(error.value) and "free = true" not in str(error.value)
+
+
+def test_variant_and_multistart_tables_report_gaps_and_basins():
+    """The study tables: the relative gap to the NLP and the farthest design parameter (as a fraction of its
+    range); the NLP's starts grouped by the optimum they reach, failures counted apart."""
+    reference = Side(0.2, {"a": 1.0, "b": 2.0}, 1, 10, 1.0, "Solve_Succeeded")
+    run = Variant("seed 1", Side(0.21, {"a": 1.5, "b": 2.1}, 100, 50, 10.0, "Converged"))
+    row = variant_table("max-max", reference, {"a": (0.0, 2.0), "b": (0.0, 4.0)}, [run]).splitlines()[-1]
+    assert row.split(" | ")[2] == "+5.00e-02" and row.endswith("| 0.250 (a) |")
+    starts = [Side(v, {}, 1, 5, 0.5, "s") for v in (0.2288, 0.22880000001, 0.25, float("nan"))]
+    lines = multistart_table("max-max", starts).splitlines()
+    assert lines[2].startswith("| 0.22880 | 2 |") and lines[3].startswith("| 0.25000 | 1 |")
+    assert lines[-1] == "| failed | 1 | – |"
