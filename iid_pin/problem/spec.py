@@ -9,6 +9,7 @@ from iid_pin.errors import UserError
 from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
+from iid_pin.problem.spline_design import control_parameters
 from iid_pin.problem.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.solvers.criteria import CRITERIA
 from iid_pin.tasks import REPORTS
@@ -71,6 +72,8 @@ class OuterSpec:
     budget: int
     seed: int
     workers: int                 # Dask worker processes for the starting vertices; 0: in this process
+    restarts: int = 0            # fresh complexes around the best vertex after convergence
+    time_limit: float | None = None   # s of wall time at most
 
 
 @dataclass
@@ -190,8 +193,10 @@ def _parameters(root: Table) -> list:
     return specs
 
 
-def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list]:
-    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients)."""
+def _coordinates(root: Table, fixed: dict, parameters: list, posture: dict, initial_free: list,
+                 final: dict) -> tuple[list, list]:
+    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients, design control
+    points)."""
     table = root.table("coordinates")
     specs, added = [], []
     taken = {p.name for p in parameters}
@@ -200,12 +205,19 @@ def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list
         if name in fixed:
             raise t.error("parameterization", f"{name!r} is also in model.fixed_joints: say it in one place")
         spec, declared = read_coordinate(name, t)
+        if spec.design:
+            held = name in posture and name not in initial_free
+            declared = control_parameters(spec, posture.get(name), held, final.get(name), t)
         for pname, value, free, lower, upper in declared:
             if pname in taken:
-                raise t.error("parameterization", f"its coefficient {pname!r} clashes with a parameter name")
+                raise t.error("parameterization", f"its parameter {pname!r} clashes with a parameter name")
             taken.add(pname)
-            origin = f"a Fourier coefficient of [coordinates.{name}]" + (
-                "" if free else ", fixed at 0 because it multiplies sin(ω_1 t) with ω_1 = 0")
+            if spec.design:
+                origin = f"a control point of [coordinates.{name}]" + (
+                    "" if free else ", fixed at the initial posture that [initial] holds")
+            else:
+                origin = f"a Fourier coefficient of [coordinates.{name}]" + (
+                    "" if free else ", fixed at 0 because it multiplies sin(ω_1 t) with ω_1 = 0")
             added.append(ParameterSpec(pname, value, free, lower, upper, "rad", origin))
         specs.append(spec)
     specs = share_coefficients(specs, table)
@@ -231,7 +243,11 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     budget = t.number("budget", 1000, integer=True)
     seed = t.number("seed", 0, low=0, integer=True)
     workers = t.number("workers", 2, low=0, high=256, integer=True)
+    restarts = t.number("restarts", 0, low=0, high=1000, integer=True)
+    time_limit = t.number("time_limit", None)
     t.finish()
+    if time_limit is not None and not time_limit > 0:
+        raise t.error("time_limit", f"the wall-time limit must be > 0 s, got {time_limit}")
     for name in names:
         if name not in by_name:
             raise t.error("parameters", f"unknown parameter {name!r}{suggest(name, by_name)}; the problem's "
@@ -265,7 +281,8 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
         raise t.error("term", 'is for criterion = "term"')
     if criterion == "max_max" and not any(e.element == "muscles" for e in elements):
         raise t.error("criterion", "max_max reads the muscle forces: the problem has no muscles element")
-    return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers)
+    return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers,
+                     restarts, time_limit)
 
 
 def _joint_origins(table: Table) -> dict:
@@ -397,7 +414,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
 
     elements = _elements(root)
     parameters = _parameters(root)
-    coordinates, coefficients = _coordinates(root, fixed, parameters)
+    coordinates, coefficients = _coordinates(root, fixed, parameters, posture, free, final_posture)
     parameters += coefficients
     taken: set = set()
     goals = _goals(root.tables("objective"), "cost", taken) + _goals(root.tables("constraint"), "constraint", taken)

@@ -3,7 +3,7 @@ Complex method around the inner problem and IPOPT with the design parameters fre
 its outer table), and the table of criterion, design, effort and wall time."""
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ SINGLE_MAX_ITER = 1000
 @dataclass
 class Side:
     """One way of solving: criterion, design, evaluations (inner solves; 1 for the NLP), iterations,
-    wall time (build included), status."""
+    wall time (build included), status, and the solution's report (Result.summary)."""
 
     value: float
     design: dict
@@ -28,6 +28,7 @@ class Side:
     iterations: int
     wall_time: float
     status: str
+    summary: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -63,42 +64,92 @@ class Comparison:
         return self.outer.wall_time / self.single.wall_time
 
 
-def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
-    """Solve ``path`` (a file with ``[solver.outer]``) through its outer loop and as one NLP (allowed
-    ``SINGLE_MAX_ITER`` IPOPT iterations: the file's ``max_iter`` is the inner solves')."""
-    spec = load_problem(path, intervals=intervals, overrides=overrides)
-    single_spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+def single_nlp(path, intervals: int | None = None, overrides=()) -> tuple[Side, dict]:
+    """``path`` without its outer table, one NLP with the design free (``SINGLE_MAX_ITER`` IPOPT iterations:
+    the file's ``max_iter`` is the inner solves'), as a Side; and the design bounds by parameter."""
+    spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
     o = spec.outer
     by_name = {p.name: p for p in spec.parameters}
-    bounds = {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
-
     started = time.perf_counter()
-    single, _ = solve_problem(replace(single_spec, outer=None), out=None)
-    single_time = time.perf_counter() - started
-    single_value = CRITERIA[o.criterion](single, o.term)
+    single, _ = solve_problem(replace(spec, outer=None), out=None)
+    side = Side(CRITERIA[o.criterion](single, o.term), {n: single.parameters[n] for n in o.parameters}, 1,
+                single.iterations, time.perf_counter() - started, single.status, dict(single.summary))
+    return side, {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
 
+
+def outer_side(spec, out=None) -> Side:
+    """``spec`` through its outer loop, as a Side (wall time with the build)."""
     started = time.perf_counter()
-    outer = solve_outer(spec, out=out)
-    outer_time = time.perf_counter() - started
-    h = outer.outer
-    design = {n: outer.parameters[n] for n in o.parameters}
-    return Comparison(
-        spec.name, o.criterion,
-        Side(float(h.value), design, len(h.point_values), outer.iterations, outer_time, outer.status),
-        Side(single_value, {n: single.parameters[n] for n in o.parameters}, 1, single.iterations,
-             single_time, single.status), _restart(single_spec, design), bounds)
+    result = solve_outer(spec, out=out)
+    h = result.outer
+    return Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters}, len(h.point_values),
+                result.iterations, time.perf_counter() - started, result.status, dict(result.summary))
+
+
+def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
+    """Solve ``path`` (a file with ``[solver.outer]``) through its outer loop and as one NLP."""
+    spec = load_problem(path, intervals=intervals, overrides=overrides)
+    single, bounds = single_nlp(path, intervals, overrides)
+    outer = outer_side(spec, out)
+    single_spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+    return Comparison(spec.name, spec.outer.criterion, outer, single, _restart(single_spec, outer.design), bounds)
 
 
 def _restart(spec, design: dict) -> Side:
     """The single NLP from the solution at ``design`` (solved with the design fixed, then freed)."""
-    started = time.perf_counter()
+    return restarts_from(spec, [design])[0]
+
+
+def restarts_from(spec, designs: list) -> list:
+    """The single NLP from the solution at each of ``designs`` (solved with it fixed, then freed; one build)."""
     prepared = PreparedProblem(build_problem(replace(spec, outer=None)))
-    fixed = prepared.solve(parameters=design)
-    result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
     o = spec.outer
-    value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
-    return Side(value, {n: result.parameters[n] for n in o.parameters}, 2, fixed.iterations + result.iterations,
-                time.perf_counter() - started, result.status)
+    sides = []
+    for design in designs:
+        started = time.perf_counter()
+        fixed = prepared.solve(parameters=design)
+        result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
+        value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
+        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 2,
+                          fixed.iterations + result.iterations, time.perf_counter() - started, result.status))
+    return sides
+
+
+def multistart(path, count: int, seed: int = 0, intervals: int | None = None, overrides=()) -> list:
+    """The single NLP of ``path``, cold, from ``count`` designs drawn uniformly within the bounds (seeded; the
+    rest of the built guess unchanged): where its local optima lie."""
+    spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
+    by_name = {p.name: p for p in spec.parameters}
+    prepared = PreparedProblem(build_problem(replace(spec, outer=None)))
+    built, start = prepared.built, prepared.built.x0.copy()
+    o = spec.outer
+    sides = []
+    for row in np.random.default_rng(seed).random((count, len(o.parameters))):
+        built.x0 = start.copy()
+        for n, u in zip(o.parameters, row):
+            built.x0[built.parameter_index[n]] = by_name[n].lower + u * (by_name[n].upper - by_name[n].lower)
+        started = time.perf_counter()
+        result = prepared.solve()
+        value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
+        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 1, result.iterations,
+                          time.perf_counter() - started, result.status))
+    built.x0 = start
+    return sides
+
+
+def multistart_table(name: str, sides: list, digits: int = 5) -> str:
+    """The local optima the starts reached (values rounded to ``digits``), how often, and the failures."""
+    found = {}
+    for s in sides:
+        if np.isfinite(s.value):
+            found.setdefault(round(s.value, digits), []).append(s)
+    lines = [f"| {name}: NLP local optimum | starts that reach it | median wall time s |", "|---|---|---|"]
+    for value in sorted(found):
+        lines.append(f"| {value:.{digits}f} | {len(found[value])} | "
+                     f"{np.median([s.wall_time for s in found[value]]):.1f} |")
+    failed = [s for s in sides if not np.isfinite(s.value)]
+    lines.append(f"| failed | {len(failed)} | – |")
+    return "\n".join(lines)
 
 
 def table(rows: list) -> str:
@@ -133,3 +184,30 @@ def inner_gap(path, design: dict, intervals: int | None = None, overrides=()) ->
     names = list(design)
     e = evaluate(build_inner(spec), names, np.array([design[n] for n in names]), None, "max_max", None)
     return float("nan") if e.value is None else e.value
+
+
+@dataclass
+class Variant:
+    """The outer loop of a problem file under other settings (label: what changed)."""
+
+    label: str
+    outer: Side
+
+
+def variants(path, settings: dict, intervals: int | None = None, overrides=(), out=None) -> list:
+    """The outer loop of ``path`` once per entry of ``settings`` (label -> overrides on top of ``overrides``)."""
+    return [Variant(label, outer_side(load_problem(path, intervals=intervals, overrides=[*overrides, *extra]), out))
+            for label, extra in settings.items()]
+
+
+def variant_table(name: str, reference: Side, bounds: dict, rows: list) -> str:
+    """A Markdown table of the variants against ``reference`` (an NLP's optimum)."""
+    lines = [f"| {name} setting | criterion value | gap to the NLP's {reference.value:.6f} | evaluations | "
+             "wall time s | status | largest design gap (of range) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        gaps = {n: abs(r.outer.design[n] - reference.design[n]) / (hi - lo) for n, (lo, hi) in bounds.items()}
+        worst = max(gaps, key=gaps.get)
+        gap = (r.outer.value - reference.value) / abs(reference.value)
+        lines.append(f"| {r.label} | {r.outer.value:.6f} | {gap:+.2e} | {r.outer.evaluations} | "
+                     f"{r.outer.wall_time:.0f} | {r.outer.status} | {gaps[worst]:.3f} ({worst}) |")
+    return "\n".join(lines)
