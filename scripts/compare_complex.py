@@ -17,7 +17,10 @@ from iid_pin.solvers.compare_jump import compare_jump, jump_table
 
 PROBLEMS = ("problems/pedaling_complex.toml", "problems/pedaling_complex_max_max.toml")
 JUMP, JUMP_NLP = "problems/svj_complex.toml", "problems/svj.toml"
-JUMP_NLP_SETTINGS = ("transcription.method=bspline", "transcription.control_points=12")
+# the seed's jump: svj.toml as it was bundled for the seed's comparison (bound-form muscle forces, duration
+# weight 0.005: what svj_complex.toml's inner muscle sharing holds) under its B-spline with 12 control points
+JUMP_NLP_SETTINGS = ("transcription.method=bspline", "transcription.control_points=12",
+                     "forces.muscles.activation=bound", "objective.duration.weight=0.005")
 #: the max-max settings tried against its local optima (label -> overrides; budgets in evaluations), all with
 #: the point functions compiled to C (the files: CasADi's virtual machine; same numbers, inner solves ~6x faster)
 MAX_MAX_STUDY = {

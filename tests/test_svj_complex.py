@@ -38,7 +38,8 @@ def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_heig
     control points (same optimum); fixing them at that optimum, the inner problem (forces, floor reaction,
     push-off time) must find the same push-off time and height."""
     nlp_spec = load_problem(ROOT / "problems" / "svj.toml", overrides=[
-        *SMALL, "transcription.method=bspline", "transcription.control_points=12"])
+        *SMALL, "transcription.method=bspline", "transcription.control_points=12",
+        "forces.muscles.activation=bound", "objective.duration.weight=0.005"])   # the seed's (bound-form) jump
     nlp, _ = solve_problem(nlp_spec)
     assert nlp.converged
     same, _ = single_nlp(JUMP, overrides=SMALL)
