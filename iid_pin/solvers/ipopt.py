@@ -78,12 +78,6 @@ def max_violation(g, lbg, ubg) -> float:
     return float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0)))
 
 
-# MUMPS's own choice of fill-reducing ordering switches from AMF to METIS above ~10,000 KKT rows, and METIS
-# fills these banded-in-time KKT systems ~1.6x more: SVJ Hermite–Simpson bound form, N = 100 / 200: factor
-# 867k / 1.73M numbers with METIS against 550k / 1.10M with AMF (linear in N, as at N = 50: 275k), and
-# 24 / 55 ms against 18 / 40 ms per factorization. So AMF (ICNTL(7) = 2) at every size.
-MUMPS_ORDERING = {"mumps_pivot_order": 2}
-
 WARM_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
 
@@ -108,7 +102,6 @@ class IpoptSolver:
                 "print_level": 0, "sb": "yes", "max_iter": self.options.get("max_iter", 3000),
                 "tol": self.options.get("tol", 1e-8), "linear_solver": self.options.get("linear_solver", "mumps"),
                 "mu_strategy": "adaptive", "constr_viol_tol": self.options.get("tol", 1e-8),
-                **(MUMPS_ORDERING if self.options.get("linear_solver", "mumps") == "mumps" else {}),
                 **(WARM_START if warm else {}),
             }
             solver = ca.nlpsol("iid_pin_nlp", "ipopt", self.nlp, {
