@@ -1,9 +1,10 @@
 """Muscles as a force element. ``activation = "bound"``: normalized forces f_i/F_i are the variables,
 0 <= f_i <= N_i(q, v) (forces may change at once unless the activation_dynamics goal limits their rate).
 ``activation = "dynamics"``: activations a_i are states driven by excitations e_i (controls, 0..1) through
-De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v)."""
+De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v). With ``passive_fiber_force`` or
+``fiber_damping`` the force at zero activation P_i(q, v) is added: P_i <= f_i <= N_i + P_i, f_i = a_i N_i + P_i."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -12,12 +13,15 @@ from iid_pin.elements.base import PointContribution, PointOutput, PointVariables
 from iid_pin.model.activation import ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative
 from iid_pin.errors import UserError
 from iid_pin.model.muscles import (TENDON_STRAIN, active_force_length, compliant_fiber_state, equilibrium_residual,
-                                   fiber_state, force_velocity, passive_force_length, path_length, strength)
+                                   fiber_state, force_velocity, passive_force, passive_force_length, path_length,
+                                   strength)
 from iid_pin.problem.toml_reader import suggest
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")
 MAX_FORCE_RATIO = 2.0   # eccentric force can exceed F_max (the force–velocity curve tops out near 1.8)
+PASSIVE_FORCE_RATIO = 2.0   # room above MAX_FORCE_RATIO for the passive force (bound form, f/F_max)
+MUSCLE_KEYS = ("max_isometric_force_scale", "active_force_width_scale", "passive_fiber_force")
 
 
 @dataclass
@@ -29,10 +33,11 @@ class Muscles:
     muscles: tuple
     strength: str
     activation: str = "bound"
-    time_constants: tuple = (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING)
+    time_constants: tuple = (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING)   # scalars or one per muscle
     compliant: tuple = ()          # indices of the muscles with a compliant tendon
     tendon_strain: float = TENDON_STRAIN
     kind: str = "muscle"
+    damping: bool = False          # rigid tendons: add each muscle's fibre damping force
 
     @property
     def instant_forces(self) -> bool:
@@ -45,11 +50,14 @@ class Muscles:
         """The element's settings from its problem-file table (checked strictly)."""
         settings = {"strength": table.string("strength", "hill_rigid_tendon", choices=STRENGTH_MODELS),
                     "activation": table.string("activation", "bound", choices=ACTIVATION_MODELS),
-                    "activation_time": table.number("activation_time", ACTIVATION_TIME, low=1e-4, high=1.0),
-                    "deactivation_time": table.number("deactivation_time", DEACTIVATION_TIME, low=1e-4, high=1.0),
+                    "activation_time": table.number("activation_time", None, low=1e-4, high=1.0),
+                    "deactivation_time": table.number("deactivation_time", None, low=1e-4, high=1.0),
                     "smoothing": table.number("smoothing", SMOOTHING, low=1e-3, high=1e3),
                     "compliant_tendon": table.raw("compliant_tendon", False),
-                    "tendon_strain": table.number("tendon_strain", TENDON_STRAIN, low=1e-3, high=0.5)}
+                    "tendon_strain": table.number("tendon_strain", TENDON_STRAIN, low=1e-3, high=0.5),
+                    "passive_fiber_force": table.boolean("passive_fiber_force", None),
+                    "fiber_damping": table.boolean("fiber_damping", False),
+                    "muscle": _muscle_overrides(table, _read_muscle_keys(table, None))}
         compliant = settings["compliant_tendon"]
         if not (isinstance(compliant, bool) or (isinstance(compliant, list) and all(isinstance(m, str) for m in compliant))):
             raise table.error("compliant_tendon", f"must be true, false or a list of muscle names, got {compliant!r}")
@@ -59,11 +67,14 @@ class Muscles:
             for key in ("activation_time", "deactivation_time", "smoothing"):
                 if key in table.data:
                     raise table.error(key, 'is for activation = "dynamics"')
+        if settings["strength"] == "constant":
+            for key in ("passive_fiber_force", "fiber_damping", "active_force_width_scale"):
+                if table.data.get(key):
+                    raise table.error(key, 'is for strength = "hill_rigid_tendon"')
         return settings
 
     @classmethod
     def build(cls, name, settings, model, key):
-        constants = (settings["activation_time"], settings["deactivation_time"], settings["smoothing"])
         names = [m.name for m in model.muscles]
         chosen = settings["compliant_tendon"]
         chosen = names if chosen is True else (chosen or [])
@@ -72,8 +83,19 @@ class Muscles:
                 raise UserError(f"unknown muscle {muscle!r}{suggest(muscle, names)}; the model's muscles: "
                                 f"{', '.join(names)}", file=model.problem_file, key=f"{key}.compliant_tendon")
         compliant = tuple(i for i, n in enumerate(names) if n in chosen)
-        return cls(name, tuple(model.muscles), settings["strength"], settings["activation"], constants, compliant,
-                   settings["tendon_strain"])
+        muscles = _adjusted(model.muscles, settings, compliant, model.problem_file, key)
+        constants = (
+            _per_muscle(settings["activation_time"], [m.activation_time_constant for m in muscles]),
+            _per_muscle(settings["deactivation_time"], [m.deactivation_time_constant for m in muscles]),
+            settings["smoothing"])
+        return cls(name, tuple(muscles), settings["strength"], settings["activation"], constants, compliant,
+                   settings["tendon_strain"], damping=settings["fiber_damping"])
+
+    @property
+    def zero_activation_force(self) -> bool:
+        """Whether a rigid-tendon muscle exerts force at zero activation (passive fibre force or damping)."""
+        return self.strength != "constant" and (self.damping or any(
+            not m.ignore_passive_fiber_force for i, m in enumerate(self.muscles) if i not in self.compliant))
 
     @property
     def compliant_names(self) -> list:
@@ -103,7 +125,10 @@ class Muscles:
                                           self.compliant_names)]
             return blocks
         upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
-        return [PointVariables("f_norm", np.zeros(n), np.full(n, upper), np.full(n, 0.05), self.names)]
+        lower = 0.0
+        if self.zero_activation_force:       # the passive force adds to the active; damping may pull it below 0
+            upper, lower = upper + PASSIVE_FORCE_RATIO, -1.0 if self.damping else 0.0
+        return [PointVariables("f_norm", np.full(n, lower), np.full(n, upper), np.full(n, 0.05), self.names)]
 
     def guess_from(self, outputs: dict) -> dict:
         """Scaled variable values (size, K) from a previous solution's outputs."""
@@ -115,9 +140,9 @@ class Muscles:
                 guess["tendon_force"] = np.clip(outputs[f"{self.name}_tendon_force"]
                                                 / self.max_force[list(self.compliant), None], 0.0, 5.0)
             return guess
-        upper = 1.0 if self.strength == "constant" else MAX_FORCE_RATIO
+        block = self.variables()[0]
         force = outputs[f"{self.name}_force"]
-        return {"f_norm": np.clip(force / self.max_force[:, None], 0.0, upper)}
+        return {"f_norm": np.clip(force / self.max_force[:, None], block.lower[:, None], block.upper[:, None])}
 
     def _compliant(self, inputs, u, lengths, lengthening, force, n_max, out_rows, derivatives, extra, fibers):
         """Compliant-tendon muscles: force F_max F̃_T, fibre equilibrium as a path constraint, the tendon force as
@@ -136,8 +161,9 @@ class Muscles:
             v_norm = v_fiber / (m.max_contraction_velocity * m.optimal_fiber_length)
             force[i] = m.max_isometric_force * ft[k]
             # strength: what full activation would give at this fibre state
-            active = active_force_length(l_norm) * force_velocity(v_norm)
-            n_max[i] = m.max_isometric_force * (active + passive_force_length(l_norm)) * cos_a
+            active = active_force_length(l_norm, m.active_force_width_scale) * force_velocity(v_norm)
+            passive = 0.0 if m.ignore_passive_fiber_force else passive_force_length(l_norm, m.passive_fiber_strain)
+            n_max[i] = m.max_isometric_force * (active + passive) * cos_a
             fibers[0][i], fibers[1][i] = l_fiber, v_fiber
             fibers[2][i] = m.max_isometric_force * ft[k] / cos_a
             fibers[3][i] = m.max_isometric_force * u["activation"][i] * active
@@ -166,9 +192,14 @@ class Muscles:
         n = len(self.muscles)
         rigid = [fiber_state(m, lengths[i], lengthening[i]) for i, m in enumerate(self.muscles)]
         fibers = [[r[0] for r in rigid], [r[1] for r in rigid], [None] * n, [None] * n]   # length, velocity, forces
+        passive = 0.0
+        if self.zero_activation_force:       # P_i: the force at zero activation (rigid tendons)
+            passive = ca.vertcat(*[0.0 if i in self.compliant else
+                                   passive_force(m, lengths[i], lengthening[i], True, self.damping)
+                                   for i, m in enumerate(self.muscles)])
         if self.activation == "dynamics":
             activation, excitation = u["activation"], u["excitation"]
-            force = activation * n_max
+            force = activation * n_max + passive
             derivatives["activation"] = activation_derivative(activation, excitation, *self.time_constants)
             extra.append(PointOutput(f"{self.name}_excitation", excitation, "1", ["muscle"], (n,), self.names,
                                      "neural excitation e_i (control)", in_nlp=True))
@@ -177,19 +208,26 @@ class Muscles:
                                                extra, fibers)
         else:
             force = u["f_norm"] * max_force
-            activation = u["f_norm"] if self.strength == "constant" else force / n_max
+            activation = u["f_norm"] if self.strength == "constant" else (force - passive) / n_max
             if self.strength != "constant":
-                out_rows.append(rows("muscle strength", (force - n_max) / max_force,
+                out_rows.append(rows("muscle strength", (force - n_max - passive) / max_force,
                                      [f"strength {m}" for m in self.names]))
+            if self.zero_activation_force:
+                out_rows.append(rows("muscle passive force", (passive - force) / max_force,
+                                     [f"passive {m}" for m in self.names]))
         for i in range(n):
-            if fibers[2][i] is None:         # rigid tendon, no passive fibre force: the fibre carries f_i / cos(alpha)
-                fibers[2][i] = fibers[3][i] = force[i] / rigid[i][2]
+            if fibers[2][i] is None:         # rigid tendon: the fibre carries f_i / cos(alpha), P_i / cos(alpha) passively
+                fibers[2][i] = force[i] / rigid[i][2]
+                fibers[3][i] = (force[i] - (passive[i] if self.zero_activation_force else 0.0)) / rigid[i][2]
+        if self.zero_activation_force:
+            n_max = n_max + passive
         outputs = [
             PointOutput(f"{self.name}_force", force, "N", ["muscle"], (n,), self.names, "muscle force f_i"),
             PointOutput(f"{self.name}_strength", n_max if isinstance(n_max, ca.SX) else ca.SX(n_max), "N",
-                        ["muscle"], (n,), self.names, "muscle strength N_i, the upper bound of f_i"),
+                        ["muscle"], (n,), self.names, "muscle strength N_i, the upper bound of f_i (passive force included)"),
             PointOutput(f"{self.name}_activation", activation, "1", ["muscle"], (n,), self.names,
-                        "f_i / N_i (force over strength)", in_nlp=True),
+                        "activation: f_i / N_i (force over strength), (f_i - P_i) / (N_i - P_i) with a passive force",
+                        in_nlp=True),
             PointOutput(f"{self.name}_length", lengths, "m", ["muscle"], (n,), self.names,
                         "musculotendon path length"),
             PointOutput(f"{self.name}_lengthening_velocity", lengthening, "m/s", ["muscle"], (n,), self.names,
@@ -206,3 +244,60 @@ class Muscles:
                         "active force along the fibre, a f_L f_V F_max"),
         ]
         return PointContribution(ca.mtimes(arms.T, force), out_rows, outputs + extra, derivatives=derivatives)
+
+
+def _read_muscle_keys(table, where) -> dict:
+    """The strength adjustments of the element table or of one ``muscle.NAME`` table (None where absent)."""
+    return {"max_isometric_force_scale": table.number("max_isometric_force_scale", None, low=1e-3, high=1e3),
+            "active_force_width_scale": table.number("active_force_width_scale", None, low=0.1, high=10.0),
+            "passive_fiber_force": table.boolean("passive_fiber_force", None) if where else None}
+
+
+def _muscle_overrides(table, element_keys: dict) -> dict:
+    """``[forces.NAME.muscle.MUSCLE]`` tables: per-muscle max_isometric_force_scale, active_force_width_scale,
+    passive_fiber_force (checked strictly; muscle names are checked against the model at build)."""
+    element_keys.pop("passive_fiber_force")
+    sub = table.table("muscle")
+    out = {"": element_keys}
+    for muscle in sub.data:
+        t = sub.table(muscle)
+        out[muscle] = _read_muscle_keys(t, muscle)
+        t.finish()
+    sub.finish()
+    return out
+
+
+def _adjusted(muscles, settings, compliant, problem_file, key) -> list:
+    """The model's muscles with the problem's adjustments: forces scaled, width scale replaced (element table
+    first, then each muscle's own table), and the passive switch (``ignore_passive_fiber_force``) set: the
+    muscle's own table, else the element's ``passive_fiber_force`` (true: the model's switch, false: off), else
+    off for rigid tendons (the plain strength model) and the model's for compliant ones."""
+    overrides = settings["muscle"]
+    names = [m.name for m in muscles]
+    for muscle in overrides:
+        if muscle and muscle not in names:
+            raise UserError(f"unknown muscle {muscle!r}{suggest(muscle, names)}; the model's muscles: "
+                            f"{', '.join(names)}", file=problem_file, key=f"{key}.muscle.{muscle}")
+    out = []
+    element_passive = settings["passive_fiber_force"]
+    for i, m in enumerate(muscles):
+        if element_passive is False or (element_passive is None and i not in compliant):
+            m = replace(m, ignore_passive_fiber_force=True)
+        for source in (overrides[""], overrides.get(m.name, {})):
+            changes = {}
+            if source.get("max_isometric_force_scale") is not None:
+                changes["max_isometric_force"] = m.max_isometric_force * source["max_isometric_force_scale"]
+            if source.get("active_force_width_scale") is not None:
+                changes["active_force_width_scale"] = source["active_force_width_scale"]
+            if source.get("passive_fiber_force") is not None:
+                changes["ignore_passive_fiber_force"] = not source["passive_fiber_force"]
+            m = replace(m, **changes)
+        out.append(m)
+    return out
+
+
+def _per_muscle(value, model_values: list):
+    """A time constant: the problem's (one for all) or each muscle's own from the model."""
+    if value is not None:
+        return value
+    return model_values[0] if len(set(model_values)) == 1 else ca.DM(model_values)

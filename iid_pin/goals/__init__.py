@@ -35,6 +35,8 @@ GOALS = {
     "duration": Goal(generic.duration, {}),
     "static_start": Goal(generic.static_start, {"joints": None}, CONSTRAINT_ONLY),
     "final_rest": Goal(generic.final_rest, {"joints": None}, CONSTRAINT_ONLY),
+    "initial_rest": Goal(generic.initial_rest, {"joints": None}, CONSTRAINT_ONLY),
+    "final_posture": Goal(generic.final_posture, {"posture": None}, CONSTRAINT_ONLY),
     "monotonic": Goal(generic.monotonic, {"increasing": [], "decreasing": []}, CONSTRAINT_ONLY),
     # time constants: De Groote et al. 2016 (Ann Biomed Eng 44:2922), OpenSim DeGrooteFregly2016Muscle defaults
     "activation_dynamics": Goal(generic.activation_dynamics,

@@ -92,6 +92,24 @@ def final_rest(ctx, params):
     ctx.constraint("final rest v", ctx.v[free, -1], [f"v(T) {n}" for n in names])
 
 
+def initial_rest(ctx, params):
+    """Start at rest: v = 0 at t = 0 for the optimized coordinates (or ``joints``); unlike static_start the
+    accelerations and element states at t = 0 are free (OpenSim Moco's zero initial speeds)."""
+    free, names = _chosen(ctx, params)
+    ctx.constraint("initial rest v", ctx.v[free, 0], [f"v0 {n}" for n in names])
+
+
+def final_posture(ctx, params):
+    """End in a posture: q(T) = ``posture`` ({joint: value}, rad or m) for the optimized coordinates named."""
+    posture = params.get("posture")
+    if not isinstance(posture, dict) or not posture or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in posture.values()):
+        raise KeyError("'posture' must be a table {joint = value} of finite numbers (rad or m)")
+    free, names = _chosen(ctx, {"joints": list(posture)})
+    ctx.constraint("final posture", ctx.q[free, -1], [f"q(T) {n}" for n in names],
+                   np.array([posture[n] for n in names], float), np.array([posture[n] for n in names], float))
+
+
 def monotonic(ctx, params):
     """Coordinates that only move one way: v >= 0 for ``increasing``, v <= 0 for ``decreasing``."""
     for key, low, high in (("increasing", 0.0, np.inf), ("decreasing", -np.inf, 0.0)):

@@ -16,10 +16,11 @@ Optional attributes (written by ``iid-pin import-osim``; absent, they take the d
 DeGrooteFregly2016Muscle, see ``OPTIONAL``): ``opensim_type`` (the OpenSim class the parameters come from),
 ``active_force_width_scale``, ``tendon_strain`` and ``passive_fiber_strain`` (strains at one normalized
 force), ``fiber_damping``, ``activation_time_constant``, ``deactivation_time_constant`` (s),
-``ignore_passive_fiber_force`` ("true"/"false"). They are stored and read; :func:`strength` does not use them.
+``ignore_passive_fiber_force`` ("true"/"false"). :func:`strength` uses the width scale, :func:`passive_force`
+the passive strain, the damping and the switch, the muscles element the time constants (docs/formulation.md).
 
 The strength model is a rigid-tendon Hill model with the DeGroote-Fregly (2016) curves, see
-:func:`strength`.
+:func:`strength`; the passive fibre force and fibre damping, when a problem asks for them, :func:`passive_force`.
 """
 
 from __future__ import annotations
@@ -199,11 +200,15 @@ def path_length(muscle: Muscle, link_pose: Callable) -> ca.SX | ca.DM:
     return total
 
 
-def active_force_length(l_norm):
-    """DeGroote-Fregly 2016 normalized active force-length multiplier f_L(l / l_opt) (> 0 everywhere)."""
+def active_force_length(l_norm, width: float = 1.0):
+    """DeGroote-Fregly 2016 normalized active force-length multiplier f_L(l / l_opt) (> 0 everywhere).
+
+    ``width`` (OpenSim's active_force_width_scale) stretches the curve about its peak at 1:
+    f_L(1 + (l_norm - 1) / width)."""
+    x = l_norm if width == 1.0 else 1.0 + (l_norm - 1.0) / width
     total = 0
     for b1, b2, b3, b4 in DG_ACTIVE_FL:
-        total = total + b1 * ca.exp(-0.5 * (l_norm - b2) ** 2 / (b3 + b4 * l_norm) ** 2)
+        total = total + b1 * ca.exp(-0.5 * (x - b2) ** 2 / (b3 + b4 * x) ** 2)
     return total
 
 
@@ -214,9 +219,11 @@ def force_velocity(v_norm):
     return d1 * ca.log(x + ca.sqrt(x**2 + 1)) + d4
 
 
-def passive_force_length(l_norm):
-    """DeGroote-Fregly 2016 passive fibre force-length multiplier (OpenSim form: 0 at 0.2 l_opt, 1 at 1.6 l_opt)."""
-    k_pe, e0, l_min = DG_PASSIVE
+def passive_force_length(l_norm, strain: float = DG_PASSIVE[1]):
+    """DeGroote-Fregly 2016 passive fibre force-length multiplier (OpenSim form: 0 at 0.2 l_opt, 1 at
+    (1 + strain) l_opt; ``strain``: OpenSim's passive_fiber_strain_at_one_norm_force, 0.6 by default)."""
+    k_pe, _, l_min = DG_PASSIVE
+    e0 = strain
     offset = math.exp(k_pe * (l_min - 1.0) / e0)
     return (ca.exp(k_pe * (l_norm - 1.0) / e0) - offset) / (math.exp(k_pe) - offset)
 
@@ -246,10 +253,25 @@ def strength(muscle: Muscle, l_mt, v_mt):
     Works on floats, casadi DM and SX/MX.
     """
     l_fiber, v_fiber, cos_a = fiber_state(muscle, l_mt, v_mt)
-    raw = (active_force_length(l_fiber / muscle.optimal_fiber_length)
+    raw = (active_force_length(l_fiber / muscle.optimal_fiber_length, muscle.active_force_width_scale)
            * force_velocity(v_fiber / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)) * cos_a)
     lo, eps = STRENGTH_FLOOR, STRENGTH_SMOOTHING
     return muscle.max_isometric_force * 0.5 * (raw + lo + ca.sqrt((raw - lo) ** 2 + eps**2))
+
+
+def passive_force(muscle: Muscle, l_mt, v_mt, passive: bool = True, damping: bool = True):
+    """The force a rigid-tendon muscle exerts at zero activation (N): F_max (f_PE(l_f / l_opt) + beta v_f /
+    (vmax l_opt)) cos(alpha), OpenSim's DeGrooteFregly2016Muscle with its passive_fiber_strain_at_one_norm_force
+    and fiber_damping beta (the muscle's ``passive_fiber_strain``, ``fiber_damping``). ``passive``: include
+    f_PE (unless the muscle's ``ignore_passive_fiber_force``); ``damping``: include the damping term. Negative
+    while a damped fibre shortens."""
+    l_fiber, v_fiber, cos_a = fiber_state(muscle, l_mt, v_mt)
+    total = 0
+    if passive and not muscle.ignore_passive_fiber_force:
+        total = total + passive_force_length(l_fiber / muscle.optimal_fiber_length, muscle.passive_fiber_strain)
+    if damping and muscle.fiber_damping:
+        total = total + muscle.fiber_damping * v_fiber / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)
+    return muscle.max_isometric_force * total * cos_a
 
 
 # Tendon force-length f_T(l̃) = c1 exp(k_T (l̃ − c2)) − c3, k_T from the strain at F_max. De Groote et al. 2016
@@ -293,9 +315,12 @@ def compliant_fiber_state(muscle: Muscle, l_mt, v_mt, tendon_force, tendon_force
 def equilibrium_residual(muscle: Muscle, l_mt, v_mt, activation, tendon_force, tendon_force_rate,
                          strain: float = TENDON_STRAIN):
     """F̃_T − [a f_L f_V + f_PE] cos α: zero when the fibre and the tendon carry the same force
-    (normalized by F_max; passive fibre force included, no fibre damping, as OpenSim's default)."""
+    (normalized by F_max; passive fibre force included unless the muscle ignores it, no fibre damping, the
+    muscle's width scale and passive strain)."""
     l_fiber, v_fiber, cos_a = compliant_fiber_state(muscle, l_mt, v_mt, tendon_force, tendon_force_rate, strain)
     l_norm = l_fiber / muscle.optimal_fiber_length
     v_norm = v_fiber / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)
-    fiber = activation * active_force_length(l_norm) * force_velocity(v_norm) + passive_force_length(l_norm)
+    fiber = activation * active_force_length(l_norm, muscle.active_force_width_scale) * force_velocity(v_norm)
+    if not muscle.ignore_passive_fiber_force:
+        fiber = fiber + passive_force_length(l_norm, muscle.passive_fiber_strain)
     return tendon_force - fiber * cos_a

@@ -150,6 +150,9 @@ def _joint_bounds(spec, model, names, free, element_bounds: dict, hints=None) ->
     upper = np.array([model.upperPositionLimit[i] for i in free])
     lower = np.where(np.isfinite(lower) & (lower > -1e10), lower, -10.0)
     upper = np.where(np.isfinite(upper) & (upper < 1e10), upper, 10.0)
+    for c in spec.coordinates:       # the problem's own bounds replace the URDF's limits
+        if c.bounds is not None and names.index(c.name) in free:
+            lower[free.index(names.index(c.name))], upper[free.index(names.index(c.name))] = c.bounds
     if np.any(lower > upper):
         bad = names[free[int(np.argmax(lower > upper))]]
         raise UserError(f"joint {bad!r} has lower limit > upper limit", file=spec.urdf)

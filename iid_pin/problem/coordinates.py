@@ -37,6 +37,7 @@ class CoordinateSpec:
     solve_for: str | None = None    # combination: the joint that makes the combination follow its motion exactly
     coefficients_of: str | None = None   # fourier: the coordinate whose coefficients this one shares
     shift: float = 0.0              # fourier: the series at t + shift/f (periods)
+    bounds: tuple | None = None     # collocated: (lower, upper) replacing the URDF's joint limits (rad or m)
 
     def coefficient_names(self) -> list:
         """Fourier coefficient parameter names, A1..An, B1..Bn prefixed with the name of the coordinate that
@@ -68,7 +69,10 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
         raise t.error("control_points", f"must be >= order ({order})")
     periodic = t.boolean("periodic", False)
     offset = t.number("offset", 0.0)
+    bounds = _bounds(t)
     t.finish()
+    if bounds is not None and (kind != "collocated" or combination):
+        raise t.error("bounds", f"bounds are for a collocated joint's own coordinate, this one is {kind}")
     if kind == "fixed" and value is None:
         raise t.error("value", "a fixed coordinate needs a value (rad or m)")
     if kind != "fixed" and value is not None:
@@ -112,7 +116,7 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
         if solve_for not in combination or combination[solve_for] == 0:
             raise t.error("solve_for", f"{solve_for!r} is not a joint of the combination (with a non-zero weight)")
     spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key,
-                          control_points, order, solve_for, coefficients_of, shift)
+                          control_points, order, solve_for, coefficients_of, shift, bounds)
     parameters = []
     if kind == "fourier" and coefficients_of is None:
         for label, guesses in (("A", guess_a), ("B", guess_b)):
@@ -131,6 +135,19 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
                     raise t.error("A" if i < harmonics else "B", f"guess {start} exceeds bound {bound}")
                 parameters.append((pname, start, True, -bound, bound))
     return spec, parameters
+
+
+def _bounds(t) -> tuple | None:
+    """``bounds = [lower, upper]`` (rad or m), lower < upper, or None."""
+    value = t.raw("bounds")
+    if value is None:
+        return None
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)):
+        raise t.error("bounds", f"must be [lower, upper], two finite numbers (rad or m), got {value!r}")
+    if not value[0] < value[1]:
+        raise t.error("bounds", f"lower ({value[0]}) must be < upper ({value[1]})")
+    return float(value[0]), float(value[1])
 
 
 def share_coefficients(specs: list, t) -> list:

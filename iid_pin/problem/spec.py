@@ -190,6 +190,17 @@ def _parameters(root: Table) -> list:
     return specs
 
 
+def _posture(table: Table) -> dict:
+    """A posture given in degrees (``posture_deg``) and/or in SI units (``posture``: rad, m), in rad/m; a joint
+    in both is an error."""
+    posture = _degrees(table.number_map("posture_deg"))
+    si = table.number_map("posture")
+    for joint in si:
+        if joint in posture:
+            raise table.error("posture", f"{joint!r} is also in posture_deg: give it once")
+    return {**posture, **si}
+
+
 def _coordinates(root: Table, fixed: dict, parameters: list) -> tuple[list, list]:
     """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients)."""
     table = root.table("coordinates")
@@ -388,11 +399,11 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         raise dur.error("guess", f"must lie in [min, max] = [{d_min}, {d_max}]")
 
     init = root.table("initial", required=True)
-    posture = _degrees(init.number_map("posture_deg"))
+    posture = _posture(init)
     free = init.string_list("free")
     init.finish()
     final = root.table("final_guess")
-    final_posture = _degrees(final.number_map("posture_deg"))
+    final_posture = _posture(final)
     final.finish()
 
     elements = _elements(root)
