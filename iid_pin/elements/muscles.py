@@ -97,6 +97,14 @@ class Muscles:
         return self.strength != "constant" and (self.damping or any(
             not m.ignore_passive_fiber_force for i, m in enumerate(self.muscles) if i not in self.compliant))
 
+    def rigid_force(self, i: int, l_mt, v_mt, activation):
+        """Force of rigid-tendon muscle i (N) at musculotendon length, lengthening velocity and activation:
+        a N_i + P_i, as the point function computes it (N_i = F_max with the constant strength)."""
+        m = self.muscles[i]
+        n_max = m.max_isometric_force if self.strength == "constant" else strength(m, l_mt, v_mt)
+        extra = passive_force(m, l_mt, v_mt, True, self.damping) if self.zero_activation_force else 0.0
+        return activation * n_max + extra
+
     @property
     def compliant_names(self) -> list:
         return [self.muscles[i].name for i in self.compliant]

@@ -40,7 +40,8 @@ def _guess_from(solver, states_file: str, controls_file: str):
         labels = set(table.getColumnLabels())
         for name in names:
             if name in labels:
-                setter(name, table.getDependentColumn(name))
+                column = table.getDependentColumn(name)
+                setter(name, osim.Vector([column[i] for i in range(column.size())]))
     return guess
 
 

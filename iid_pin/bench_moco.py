@@ -1,0 +1,122 @@
+"""Benchmark against OpenSim Moco on Moco's predictive squat-to-stand, both variants (docs/opensim.md).
+
+Per variant and mesh: iid_pin solves its problem file (problems/squat_to_stand*.toml) in this process, its
+solution is exported (``iid-pin export --opensim``) and evaluated by Moco's goal on Moco's mesh, then Moco
+solves its own problem (iid_pin/moco/squat_study.py) in a subprocess (the opensim wheel's CasADi cannot
+share a process with ours). One after the other on the same machine, so both see the same load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from iid_pin.errors import UserError
+
+ROOT = Path(__file__).resolve().parents[1]
+OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
+VARIANTS = {   # name -> (problem file, Moco's activation dynamics)
+    "activation dynamics": ("problems/squat_to_stand.toml", True),
+    "activations as controls": ("problems/squat_to_stand_activations.toml", False),
+}
+
+
+@dataclass
+class Row:
+    """One tool's solve of one variant at one mesh."""
+
+    variant: str
+    mesh: int
+    tool: str
+    wall_time: float
+    iterations: int
+    objective: float            # by the tool's own evaluation
+    moco_objective: float       # by Moco's goal (Moco's own solve: the same number)
+    status: str
+    ipopt_time: float = float("nan")   # iid_pin: the IPOPT solves alone (no build)
+
+
+def moco(request: dict, workdir: Path, name: str, timeout: float) -> dict:
+    """Run iid_pin.moco.run on ``request`` in a subprocess (log in ``workdir/name.log``); its JSON answer."""
+    out = workdir / f"{name}.json"
+    request = {**request, "out": str(out)}
+    (workdir / f"{name}_request.json").write_text(json.dumps(request, indent=1))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
+    with open(workdir / f"{name}.log", "w") as log:
+        proc = subprocess.run([sys.executable, "-m", "iid_pin.moco.run", str(workdir / f"{name}_request.json")],
+                              stdout=log, stderr=subprocess.STDOUT, env=env, timeout=timeout)
+    if proc.returncode != 0 or not out.is_file():
+        raise UserError(f"Moco failed (exit {proc.returncode}); see its log", file=str(workdir / f"{name}.log"))
+    return json.loads(out.read_text())
+
+
+def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
+    """Solve our problem file at ``mesh`` intervals (a warm compile cache: a first build compiles), write the
+    result and its OpenSim states/controls; (row without Moco's evaluation, folder of the .sto files)."""
+    from iid_pin.export.command import export_opensim
+    from iid_pin.io.hdf5 import write_result
+    from iid_pin.problem.solve import solve_problem
+    from iid_pin.problem.spec import load_problem
+
+    spec = load_problem(ROOT / problem, intervals=mesh)
+    solve_problem(load_problem(ROOT / problem, intervals=4), out=None, warm_start=False)   # fills the compile cache
+    started = time.perf_counter()
+    result, _ = solve_problem(spec, out=None)
+    wall = time.perf_counter() - started
+    h5 = workdir / f"{name}.h5"
+    write_result(h5, result)
+    export_opensim(h5, workdir / name)
+    return Row("", mesh, "iid_pin", wall, result.iterations, result.objective, float("nan"), result.status,
+               result.wall_time), workdir / name / name
+
+
+def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, reuse: bool = False,
+                timeout: float = 4 * 3600.0, out=print) -> list[Row]:
+    """[Moco's row, iid_pin's row] of one variant at one mesh; ``reuse``: take Moco's solve from a previous
+    run in ``workdir`` when there is one (its JSON) instead of solving again."""
+    problem, dynamics = VARIANTS[variant]
+    tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
+    base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
+    row, stem = ours(problem, mesh, workdir, f"iid_pin_{tag}")
+    row.variant = variant
+    out(f"iid_pin {variant}, N = {mesh}: {row.objective:.6f}, {row.iterations} iterations, {row.wall_time:.2f} s")
+    evaluated = moco({**base, "task": "evaluate", "states": f"{stem}_states.sto", "controls": f"{stem}_controls.sto"},
+                     workdir, f"moco_evaluates_iid_pin_{tag}", timeout)
+    row.moco_objective = evaluated["objective"]
+    out(f"  Moco's goal on it: {row.moco_objective:.6f}")
+    previous = workdir / f"moco_{tag}.json"
+    if reuse and previous.is_file():
+        solved = json.loads(previous.read_text())
+    else:
+        out(f"Moco {variant}, N = {mesh}: solving (log: {workdir / f'moco_{tag}.log'}) ...")
+        solved = moco({**base, "task": "solve", "solution": str(workdir / f"moco_{tag}_solution.sto")},
+                      workdir, f"moco_{tag}", timeout)
+    moco_row = Row(variant, mesh, f"Moco {solved['version'].split('-')[0]}", solved["wall_time"], solved["iterations"],
+                   solved["objective"], solved["objective"], solved["status"])
+    out(f"  {moco_row.objective:.6f}, {moco_row.iterations} iterations, {moco_row.wall_time:.1f} s")
+    return [moco_row, row]
+
+
+def table(rows: list[Row]) -> str:
+    """The Markdown table: per variant and mesh Moco's row, then iid_pin's with the gap and the speed-up."""
+    lines = ["| variant | N | tool | wall s | iterations | objective (own) | objective (Moco's goal) | vs Moco | "
+             "speed-up | status |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---|"]
+    reference = {}
+    for r in rows:
+        key = (r.variant, r.mesh)
+        if r.tool.startswith("Moco"):
+            reference[key] = r
+            gap = speed = ""
+        else:
+            m = reference.get(key)
+            gap = "" if m is None else f"{100 * (r.moco_objective - m.objective) / m.objective:+.2f} %"
+            speed = "" if m is None else f"{m.wall_time / r.wall_time:.0f}x"
+        wall = f"{r.wall_time:.1f}" if r.wall_time >= 10 else f"{r.wall_time:.2f}"
+        lines.append(f"| {r.variant} | {r.mesh} | {r.tool} | {wall} | {r.iterations} | {r.objective:.6f} | "
+                     f"{r.moco_objective:.6f} | {gap} | {speed} | {r.status} |")
+    return "\n".join(lines)

@@ -1,0 +1,142 @@
+"""Moco's squat-to-stand in iid_pin (problems/squat_to_stand*.toml): the muscle forces the problem adds
+(doubled forces, active_force_width_scale 1.5, passive fibre force but the soleus's, fibre damping) against
+OpenSim's DeGrooteFregly2016Muscle on the example's own model, and the problem-file keys that express it.
+
+OpenSim runs in a subprocess (iid_pin.moco.muscle_oracle; its wheel's CasADi clashes with ours)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from iid_pin.elements.muscles import Muscles
+from iid_pin.model.muscles import load_muscles
+from iid_pin.problem.spec import load_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
+URDF = ROOT / "urdf" / "squat_to_stand.urdf"
+PROBLEM = ROOT / "problems" / "squat_to_stand.toml"
+COUPLED = {"knee_angle_r_beta": ("knee_angle_r", -1.0)}      # the patella's coupler (the URDF's <opensim> map)
+
+
+def _states() -> list:
+    """18 states over Moco's bounds: postures on a grid, speeds and activations drawn with a fixed seed."""
+    rng = np.random.default_rng(13)
+    names = [m.name for m in load_muscles(URDF)]
+    states = []
+    for hip in (-2.0, -0.8, 0.4):
+        for knee in (-2.0, -1.0, -0.1):
+            for ankle in (-0.45, 0.6):
+                q = {"hip_flexion_r": hip, "knee_angle_r": knee, "ankle_angle_r": ankle}
+                u = {k: float(rng.uniform(-3, 3)) for k in q}
+                for name, (of, scale) in COUPLED.items():
+                    q[name], u[name] = scale * q[of], scale * u[of]
+                states.append({"q": q, "u": u, "a": {n: float(rng.choice([0.0, rng.uniform(0, 1), 1.0])) for n in names}})
+    return states
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("opensim not installed (pip install opensim)")
+    states = _states()
+    proc = subprocess.run([sys.executable, "-m", "iid_pin.moco.muscle_oracle"], capture_output=True, text=True,
+                          input=json.dumps({"model": str(OSIM), "states": states}), timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return states, json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _element(width: float | None = 1.5, **changes) -> Muscles:
+    """The muscles element of problems/squat_to_stand.toml (``width``: its active_force_width_scale, None: the
+    model's; ``changes``: other settings replaced), on the URDF's muscles."""
+    settings = dict(load_problem(PROBLEM).elements[0].settings, **changes)
+    settings["muscle"] = {**settings["muscle"], "": {**settings["muscle"][""], "active_force_width_scale": width}}
+    return Muscles.build("muscles", settings, SimpleNamespace(muscles=load_muscles(URDF), problem_file=str(PROBLEM)),
+                         "forces.muscles")
+
+
+def _forces_at_opensim_paths(element, states, answer) -> np.ndarray:
+    """Our force of each muscle at OpenSim's own length and lengthening speed (state, muscle)."""
+    names = answer["muscles"]
+    index = {m.name: i for i, m in enumerate(element.muscles)}
+    return np.array([[float(element.rigid_force(index[n], s["length"][k], s["lengthening_speed"][k], st["a"][n]))
+                      for k, n in enumerate(names)] for st, s in zip(states, answer["states"])])
+
+
+def test_muscle_forces_match_opensim_at_the_same_paths(oracle):
+    """Force = a F_max f_L f_V cos α + F_max (f_PE + β ṽ) cos α with F_max doubled, width 1.5, soleus passive
+    off: equal to OpenSim's tendon force to 1e-5 F_max (the strength's smooth floor, ~1e-6 F_max / (f_L f_V)) wherever the musculotendon is taut (l > l_ts). Slack
+    (l < l_ts), OpenSim's cos α turns negative and the muscle pushes; our strength keeps a floor of
+    1e-3 F_max there instead (model/muscles.py), so slack states are left out."""
+    states, answer = oracle
+    element = _element()
+    theirs = np.array([s["tendon_force"] for s in answer["states"]])
+    muscles = [next(m for m in element.muscles if m.name == n) for n in answer["muscles"]]
+    fmax = np.array([m.max_isometric_force for m in muscles])
+    taut = np.array([[s["length"][k] > m.tendon_slack_length for k, m in enumerate(muscles)] for s in answer["states"]])
+    assert 0.7 < taut.mean() < 1.0
+    ours = np.where(taut, _forces_at_opensim_paths(element, states, answer), theirs)
+    print(f"\nworst |ours - OpenSim| / F_max over taut states: {(np.abs(ours - theirs) / fmax).max():.2e}")
+    assert np.all(np.abs(ours - theirs) <= 1e-5 * fmax)
+    # the added forces matter here: without them (or with the plain width) the forces are off by far more
+    passive = np.array([[float(element.rigid_force(element.muscles.index(m), s["length"][k], s["lengthening_speed"][k],
+                                                   0.0)) for k, m in enumerate(muscles)] for s in answer["states"]])
+    assert (passive / fmax).max() > 0.05                         # some muscle is stretched into passive force
+    soleus = answer["muscles"].index("soleus_r")
+    assert np.all(np.abs(passive[:, soleus]) < 0.02 * fmax[soleus])   # the soleus: damping only
+    for wrong in (_element(width=None), _element(passive_fiber_force=False), _element(fiber_damping=False)):
+        off = np.abs(np.where(taut, _forces_at_opensim_paths(wrong, states, answer), theirs) - theirs).max()
+        assert off > 100 * np.abs(ours - theirs).max() + 1.0
+
+
+def test_joint_moments_match_opensim(oracle):
+    """Σ_i F_i r_i per coordinate with our paths (fitted via points, the patella on the tibia, the knee's pin
+    centre) against OpenSim's, over states at the corners of Moco's bounds with random activations: RMS error
+    within 20 % of OpenSim's RMS moment, signs agreeing. Measured: knee 116 / 650 N m, ankle 44 / 327, hip
+    39 / 344 (the moment-arm errors of docs/models.md, up to 10 % at the knee, times forces of up to 19 kN)."""
+    import pinocchio as pin
+
+    from iid_pin.model.loading import link_pose_numeric, load_human
+    from iid_pin.model.muscles import path_length
+
+    states, answer = oracle
+    element = _element()
+    human = load_human(URDF)
+    model, data = human.pin_model, human.pin_model.createData()
+    joints = human.joint_names()
+    coords = answer["coordinates"]
+
+    def lengths(q):
+        pose = link_pose_numeric(model, data, q)
+        return np.array([float(path_length(m, pose)) for m in element.muscles])
+
+    ours, theirs = [], []
+    for st, s in zip(states, answer["states"]):
+        q = pin.neutral(model)
+        v = np.zeros(model.nv)
+        for c in coords:
+            q[joints.index(c)], v[joints.index(c)] = st["q"][c], st["u"][c]
+        arms = np.array([-(lengths(q + e) - lengths(q - e)) / 2e-6 for e in 1e-6 * np.eye(model.nq)]).T
+        length, speed = lengths(q), -arms @ v
+        force = np.array([float(element.rigid_force(i, length[i], speed[i], st["a"][m.name]))
+                          for i, m in enumerate(element.muscles)])
+        ours.append([force @ arms[:, joints.index(c)] for c in coords])
+        order = [answer["muscles"].index(m.name) for m in element.muscles]
+        f_osim = np.array(s["tendon_force"])[order]
+        r_osim = np.array(s["moment_arm"])[order]
+        theirs.append(f_osim @ r_osim)
+    ours, theirs = np.array(ours), np.array(theirs)
+    rms = np.sqrt(np.mean(theirs**2, axis=0))
+    err = np.sqrt(np.mean((ours - theirs) ** 2, axis=0))
+    print("\n" + "\n".join(f"{c}: RMS moment {r:.1f} N m, RMS error {e:.2f} N m" for c, r, e in zip(coords, rms, err)))
+    assert np.all(err < 0.20 * rms)
+    big = np.abs(theirs) > 0.2 * rms
+    assert np.mean(np.sign(ours[big]) == np.sign(theirs[big])) > 0.95
