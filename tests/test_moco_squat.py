@@ -140,3 +140,65 @@ def test_joint_moments_match_opensim(oracle):
     assert np.all(err < 0.20 * rms)
     big = np.abs(theirs) > 0.2 * rms
     assert np.mean(np.sign(ours[big]) == np.sign(theirs[big])) > 0.95
+
+
+def test_problem_settings_reach_the_muscles():
+    """Forces doubled, width 1.5, passive force on for all but the soleus, the model's time constants."""
+    model = {m.name: m for m in load_muscles(URDF)}
+    element = _element()
+    for m in element.muscles:
+        assert m.max_isometric_force == pytest.approx(2 * model[m.name].max_isometric_force, rel=1e-15)
+        assert m.active_force_width_scale == 1.5
+        assert m.ignore_passive_fiber_force == (m.name == "soleus_r")
+    assert element.damping and element.zero_activation_force
+    assert element.time_constants[:2] == (0.01, 0.04)       # Millard's values, kept by Moco's replaceMuscles
+    plain = Muscles.build("m", dict(load_problem(PROBLEM).elements[0].settings, passive_fiber_force=None,
+                                    muscle={"": {}}, fiber_damping=False),
+                          SimpleNamespace(muscles=list(model.values()), problem_file="p"), "forces.m")
+    assert not plain.zero_activation_force                 # the default: no passive force with rigid tendons
+
+
+def test_squat_to_stand_boundary_conditions_and_bounds():
+    """A coarse solve (N = 4) of the activations variant: held start, q(T) = 0, v = 0 at both ends but free
+    accelerations at t = 0 (initial_rest, not static_start), and the ankle on the problem's bound -0.5 rad
+    (the URDF's range reaches -0.524), never past it."""
+    from iid_pin.problem.solve import solve_problem
+
+    spec = load_problem(ROOT / "problems" / "squat_to_stand_activations.toml", intervals=4,
+                        overrides=["solver.compile=false"])
+    result, _ = solve_problem(spec, out=None, warm_start=False)
+    assert result.converged
+    j = {n: result.joint_names.index(n) for n in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")}
+    assert [result.q[0, j[n]] for n in j] == [-2.0, -2.0, -0.5]
+    assert np.abs(result.q[-1]).max() < 1e-8 and np.abs(result.v[[0, -1]]).max() < 1e-8
+    assert np.abs(result.a[0]).max() > 1.0
+    ankle = result.q[:, j["ankle_angle_r"]]
+    assert ankle.min() >= -0.5 - 1e-7 and np.sum(ankle < -0.4999) >= 2
+
+
+@pytest.mark.parametrize("edit,key,words", [
+    (("[forces.muscles.muscle.soleus_r]", "[forces.muscles.muscle.soleus]"), "forces.muscles.muscle.soleus",
+     "did you mean 'soleus_r'"),
+    (("passive_fiber_force = false", "passive_force = false"), "forces.muscles.muscle.soleus_r.passive_force",
+     "unknown key"),
+    (("max_isometric_force_scale = 2.0", "max_isometric_force_scale = 0.0"), "forces.muscles.max_isometric_force_scale",
+     ">= 0.001"),
+    (("bounds = [-2.0, 0.5]", "bounds = [0.5, -2.0]"), "coordinates.hip_flexion_r.bounds", "must be <"),
+    (("bounds = [-2.0, 0.5]", "bounds = [-2.0]"), "coordinates.hip_flexion_r.bounds", "[lower, upper]"),
+    (("posture = { hip_flexion_r = -2.0,", "posture_deg = { knee_angle_r = -90.0 }\nposture = { hip_flexion_r = -2.0,"),
+     "initial.posture", "also in posture_deg"),
+    (("posture = { hip_flexion_r = 0.0, knee_angle_r = 0.0, ankle_angle_r = 0.0 }\n\n[[constraint]]",
+      "posture = { hip = 0.0 }\n\n[[constraint]]"), "constraint", "'hip' is not an optimized coordinate"),
+])
+def test_bad_squat_settings_exit_2(tmp_path, capsys, edit, key, words):
+    from iid_pin.cli import main
+
+    text = PROBLEM.read_text().replace('urdf = "../urdf/', f'urdf = "{ROOT}/urdf/')
+    assert edit[0] in text
+    path = tmp_path / "p.toml"
+    path.write_text(text.replace(edit[0], edit[1], 1))
+    out = tmp_path / "out.h5"
+    assert main(["solve", str(path), "-o", str(out), "-q", "--intervals", "4", "--no-compile"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and words in err and "Traceback" not in err
+    assert not out.exists()
