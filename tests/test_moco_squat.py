@@ -7,9 +7,6 @@ OpenSim runs in a subprocess (iid_pin.moco.muscle_oracle; its wheel's CasADi cla
 from __future__ import annotations
 
 import importlib.util
-import json
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -17,6 +14,7 @@ import numpy as np
 import pytest
 
 from iid_pin.elements.muscles import Muscles
+from iid_pin.moco.moments import opensim_moments, opensim_muscles, our_moments
 from iid_pin.model.muscles import load_muscles
 from iid_pin.problem.spec import load_problem
 
@@ -48,10 +46,7 @@ def oracle():
     if importlib.util.find_spec("opensim") is None:
         pytest.skip("opensim not installed (pip install opensim)")
     states = _states()
-    proc = subprocess.run([sys.executable, "-m", "iid_pin.moco.muscle_oracle"], capture_output=True, text=True,
-                          input=json.dumps({"model": str(OSIM), "states": states}), timeout=300, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return states, json.loads(proc.stdout.strip().splitlines()[-1])
+    return states, opensim_muscles(OSIM, states)
 
 
 def _element(width: float | None = 1.5, **changes) -> Muscles:
@@ -102,38 +97,11 @@ def test_joint_moments_match_opensim(oracle):
     centre) against OpenSim's, over states at the corners of Moco's bounds with random activations: RMS error
     within 20 % of OpenSim's RMS moment, signs agreeing. Measured: knee 116 / 650 N m, ankle 44 / 327, hip
     39 / 344 (the moment-arm errors of docs/models.md, up to 10 % at the knee, times forces of up to 19 kN)."""
-    import pinocchio as pin
-
-    from iid_pin.model.loading import link_pose_numeric, load_human
-    from iid_pin.model.muscles import path_length
-
     states, answer = oracle
     element = _element()
-    human = load_human(URDF)
-    model, data = human.pin_model, human.pin_model.createData()
-    joints = human.joint_names()
     coords = answer["coordinates"]
-
-    def lengths(q):
-        pose = link_pose_numeric(model, data, q)
-        return np.array([float(path_length(m, pose)) for m in element.muscles])
-
-    ours, theirs = [], []
-    for st, s in zip(states, answer["states"]):
-        q = pin.neutral(model)
-        v = np.zeros(model.nv)
-        for c in coords:
-            q[joints.index(c)], v[joints.index(c)] = st["q"][c], st["u"][c]
-        arms = np.array([-(lengths(q + e) - lengths(q - e)) / 2e-6 for e in 1e-6 * np.eye(model.nq)]).T
-        length, speed = lengths(q), -arms @ v
-        force = np.array([float(element.rigid_force(i, length[i], speed[i], st["a"][m.name]))
-                          for i, m in enumerate(element.muscles)])
-        ours.append([force @ arms[:, joints.index(c)] for c in coords])
-        order = [answer["muscles"].index(m.name) for m in element.muscles]
-        f_osim = np.array(s["tendon_force"])[order]
-        r_osim = np.array(s["moment_arm"])[order]
-        theirs.append(f_osim @ r_osim)
-    ours, theirs = np.array(ours), np.array(theirs)
+    _, ours = our_moments(element, URDF, states, coords)
+    theirs = opensim_moments(answer, [m.name for m in element.muscles])
     rms = np.sqrt(np.mean(theirs**2, axis=0))
     err = np.sqrt(np.mean((ours - theirs) ** 2, axis=0))
     print("\n" + "\n".join(f"{c}: RMS moment {r:.1f} N m, RMS error {e:.2f} N m" for c, r, e in zip(coords, rms, err)))
