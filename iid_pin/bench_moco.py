@@ -75,10 +75,10 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
                result.wall_time), workdir / name / name
 
 
-def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, reuse: bool = False,
+def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_solve: str = "solve",
                 timeout: float = 4 * 3600.0, out=print) -> list[Row]:
-    """[Moco's row, iid_pin's row] of one variant at one mesh; ``reuse``: take Moco's solve from a previous
-    run in ``workdir`` when there is one (its JSON) instead of solving again."""
+    """[Moco's row, iid_pin's row] of one variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solve
+    from a previous run in ``workdir`` when there is one, its JSON); "skip" (iid_pin's row only)."""
     problem, dynamics = VARIANTS[variant]
     tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
     base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
@@ -90,7 +90,9 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, reuse:
     row.moco_objective = evaluated["objective"]
     out(f"  Moco's goal on it: {row.moco_objective:.6f}")
     previous = workdir / f"moco_{tag}.json"
-    if reuse and previous.is_file():
+    if moco_solve == "skip":
+        return [row]
+    if moco_solve == "reuse" and previous.is_file():
         solved = json.loads(previous.read_text())
     else:
         out(f"Moco {variant}, N = {mesh}: solving (log: {workdir / f'moco_{tag}.log'}) ...")

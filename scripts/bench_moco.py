@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """iid_pin against OpenSim Moco on Moco's predictive squat-to-stand, both variants, one after the other:
-`python scripts/bench_moco.py [--mesh 50 100] [--variant dynamics|activations] [-o DIR] [--reuse]`.
+`python scripts/bench_moco.py [--mesh 50 100] [--variant dynamics|activations] [-o DIR] [--moco solve|reuse|skip]`.
 
 Prints a Markdown table (wall time, iterations, each tool's objective, iid_pin's solution by Moco's goal) and
 the machine's load. Needs `opensim` (pip install opensim). Moco's activation-dynamics solve at N = 50 takes
-about half an hour on 2 cores; --reuse takes Moco's solves already in DIR.
+about half an hour on 2 cores; --moco reuse takes Moco's solves already in DIR, --moco skip solves ours only
+(still evaluated by Moco's goal).
 """
 
 import argparse
@@ -21,7 +22,8 @@ if __name__ == "__main__":
     parser.add_argument("--variant", choices=["dynamics", "activations"], nargs="+", default=["dynamics", "activations"])
     parser.add_argument("-o", "--out", default="results/bench_moco", help="folder for results and logs")
     parser.add_argument("--threads", type=int, default=2, help="Moco's threads (default 2)")
-    parser.add_argument("--reuse", action="store_true", help="reuse Moco's solves found in the folder")
+    parser.add_argument("--moco", choices=["solve", "reuse", "skip"], default="solve",
+                        help="solve Moco's problem (default), reuse its solves found in the folder, or skip them")
     args = parser.parse_args()
     try:
         import importlib.util
@@ -35,7 +37,7 @@ if __name__ == "__main__":
         rows = []
         for variant in args.variant:
             for mesh in args.mesh:
-                rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.reuse)
+                rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.moco)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)

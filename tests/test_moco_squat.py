@@ -170,3 +170,15 @@ def test_bad_squat_settings_exit_2(tmp_path, capsys, edit, key, words):
     err = capsys.readouterr().err
     assert key in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_bench_table_compares_against_mocos_row():
+    """The gap is iid_pin's objective by Moco's goal against Moco's optimum, the speed-up Moco's wall time over ours."""
+    from iid_pin.bench_moco import Row, table
+
+    rows = [Row("v", 50, "Moco 4.6", 1500.0, 541, 0.126, 0.126, "Solve_Succeeded"),
+            Row("v", 50, "iid_pin", 1.5, 55, 0.13, 0.1323, "Solve_Succeeded"),
+            Row("w", 10, "iid_pin", 1.0, 20, 0.2, 0.2, "Solve_Succeeded")]
+    lines = table(rows).splitlines()
+    assert "| +5.00 % | 1000x |" in lines[3]
+    assert "0.200000 |  |  | Solve" in lines[4]       # no Moco row for it: no gap, no speed-up
