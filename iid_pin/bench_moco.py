@@ -33,7 +33,7 @@ class Row:
     variant: str
     mesh: int
     tool: str
-    wall_time: float
+    wall_time: float            # the whole solve: iid_pin's build of the NLP (compile cache warm) and IPOPT
     iterations: int
     objective: float            # by the tool's own evaluation
     moco_objective: float       # by Moco's goal (Moco's own solve: the same number)
@@ -106,8 +106,8 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
 
 def table(rows: list[Row]) -> str:
     """The Markdown table: per variant and mesh Moco's row, then iid_pin's with the gap and the speed-up."""
-    lines = ["| variant | N | tool | wall s | iterations | objective (own) | objective (Moco's goal) | vs Moco | "
-             "speed-up | status |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---|"]
+    lines = ["| variant | N | tool | wall s | of it IPOPT s | iterations | objective (own) | objective (Moco's goal) | "
+             "vs Moco | speed-up | status |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     reference = {}
     for r in rows:
         key = (r.variant, r.mesh)
@@ -119,6 +119,7 @@ def table(rows: list[Row]) -> str:
             gap = "" if m is None else f"{100 * (r.moco_objective - m.objective) / m.objective:+.2f} %"
             speed = "" if m is None else f"{m.wall_time / r.wall_time:.0f}x"
         wall = f"{r.wall_time:.1f}" if r.wall_time >= 10 else f"{r.wall_time:.2f}"
-        lines.append(f"| {r.variant} | {r.mesh} | {r.tool} | {wall} | {r.iterations} | {r.objective:.6f} | "
+        ipopt = "" if r.ipopt_time != r.ipopt_time else f"{r.ipopt_time:.2f}"
+        lines.append(f"| {r.variant} | {r.mesh} | {r.tool} | {wall} | {ipopt} | {r.iterations} | {r.objective:.6f} | "
                      f"{r.moco_objective:.6f} | {gap} | {speed} | {r.status} |")
     return "\n".join(lines)

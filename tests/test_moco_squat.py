@@ -180,5 +180,5 @@ def test_bench_table_compares_against_mocos_row():
             Row("v", 50, "iid_pin", 1.5, 55, 0.13, 0.1323, "Solve_Succeeded"),
             Row("w", 10, "iid_pin", 1.0, 20, 0.2, 0.2, "Solve_Succeeded")]
     lines = table(rows).splitlines()
-    assert "| +5.00 % | 1000x |" in lines[3]
+    assert "| +5.00 % | 1000x |" in lines[3] and "| 1.50 |  | 55 |" in lines[3]
     assert "0.200000 |  |  | Solve" in lines[4]       # no Moco row for it: no gap, no speed-up
