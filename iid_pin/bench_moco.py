@@ -20,6 +20,7 @@ from iid_pin.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
+URDF = ROOT / "urdf" / "squat_to_stand.urdf"
 VARIANTS = {   # name -> (problem file, Moco's activation dynamics)
     "activation dynamics": ("problems/squat_to_stand.toml", True),
     "activations as controls": ("problems/squat_to_stand_activations.toml", False),
@@ -75,10 +76,19 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
                result.wall_time), workdir / name / name
 
 
+def like_ours(workdir: Path) -> Path:
+    """The .osim made like our model (our muscle paths, our knee: iid_pin/moco/our_paths.py), in ``workdir``."""
+    from iid_pin.moco.our_paths import write_osim_with_our_paths
+
+    return write_osim_with_our_paths(OSIM, URDF, workdir / "squat_like_iid_pin.osim", {"patella_r": "tibia_r"},
+                                     ("knee_r",))
+
+
 def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_solve: str = "solve",
-                timeout: float = 4 * 3600.0, out=print) -> list[Row]:
+                timeout: float = 4 * 3600.0, out=print, on_our_model: bool = False) -> list[Row]:
     """[Moco's row, iid_pin's row] of one variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solve
-    from a previous run in ``workdir`` when there is one, its JSON); "skip" (iid_pin's row only)."""
+    from a previous run in ``workdir`` when there is one, its JSON); "skip" (iid_pin's row only).
+    ``on_our_model``: also Moco on the .osim made like ours (a third row, solved or reused likewise)."""
     problem, dynamics = VARIANTS[variant]
     tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
     base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
@@ -101,20 +111,38 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     moco_row = Row(variant, mesh, f"Moco {solved['version'].split('-')[0]}", solved["wall_time"], solved["iterations"],
                    solved["objective"], solved["objective"], solved["status"])
     out(f"  {moco_row.objective:.6f}, {moco_row.iterations} iterations, {moco_row.wall_time:.1f} s")
-    return [moco_row, row]
+    rows = [moco_row, row]
+    if on_our_model:
+        previous = workdir / f"moco_like_iid_pin_{tag}.json"
+        if moco_solve == "reuse" and previous.is_file():
+            solved = json.loads(previous.read_text())
+        else:
+            out(f"Moco on our model, {variant}, N = {mesh}: solving ...")
+            solved = moco({**base, "model": str(like_ours(workdir)), "task": "solve",
+                           "solution": str(workdir / f"moco_like_iid_pin_{tag}_solution.sto")},
+                          workdir, f"moco_like_iid_pin_{tag}", timeout)
+        rows.append(Row(variant, mesh, "Moco, our model", solved["wall_time"], solved["iterations"], solved["objective"],
+                        solved["objective"], solved["status"]))
+        out(f"  {solved['objective']:.6f}, {solved['iterations']} iterations, {solved['wall_time']:.1f} s")
+    return rows
 
 
 def table(rows: list[Row]) -> str:
     """The Markdown table: per variant and mesh Moco's row, then iid_pin's with the gap and the speed-up."""
     lines = ["| variant | N | tool | wall s | of it IPOPT s | iterations | objective (own) | objective (Moco's goal) | "
              "vs Moco | speed-up | status |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
-    reference = {}
+    reference, mine = {}, {}
     for r in rows:
         key = (r.variant, r.mesh)
-        if r.tool.startswith("Moco"):
+        if r.tool.startswith("Moco") and key not in reference:
             reference[key] = r
             gap = speed = ""
+        elif r.tool.startswith("Moco"):       # Moco on our model: iid_pin's objective against this optimum
+            ours = mine.get(key)
+            gap = "" if ours is None else f"iid_pin {100 * (ours.moco_objective - r.objective) / r.objective:+.2f} %"
+            speed = "" if ours is None else f"{r.wall_time / ours.wall_time:.0f}x"
         else:
+            mine[key] = r
             m = reference.get(key)
             gap = "" if m is None else f"{100 * (r.moco_objective - m.objective) / m.objective:+.2f} %"
             speed = "" if m is None else f"{m.wall_time / r.wall_time:.0f}x"

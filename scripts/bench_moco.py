@@ -22,6 +22,8 @@ if __name__ == "__main__":
     parser.add_argument("--variant", choices=["dynamics", "activations"], nargs="+", default=["dynamics", "activations"])
     parser.add_argument("-o", "--out", default="results/bench_moco", help="folder for results and logs")
     parser.add_argument("--threads", type=int, default=2, help="Moco's threads (default 2)")
+    parser.add_argument("--on-our-model", action="store_true",
+                        help="also solve Moco on an .osim made like our model (our muscle paths and knee)")
     parser.add_argument("--moco", choices=["solve", "reuse", "skip"], default="solve",
                         help="solve Moco's problem (default), reuse its solves found in the folder, or skip them")
     args = parser.parse_args()
@@ -37,7 +39,8 @@ if __name__ == "__main__":
         rows = []
         for variant in args.variant:
             for mesh in args.mesh:
-                rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.moco)
+                rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.moco,
+                                     on_our_model=args.on_our_model)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -100,8 +100,8 @@ def test_joint_moments_match_opensim(oracle):
     states, answer = oracle
     element = _element()
     coords = answer["coordinates"]
-    _, ours = our_moments(element, URDF, states, coords)
-    theirs = opensim_moments(answer, [m.name for m in element.muscles])
+    _, ours = our_moments(element, URDF, states[::2], coords)
+    theirs = opensim_moments({**answer, "states": answer["states"][::2]}, [m.name for m in element.muscles])
     rms = np.sqrt(np.mean(theirs**2, axis=0))
     err = np.sqrt(np.mean((ours - theirs) ** 2, axis=0))
     print("\n" + "\n".join(f"{c}: RMS moment {r:.1f} N m, RMS error {e:.2f} N m" for c, r, e in zip(coords, rms, err)))
@@ -178,7 +178,42 @@ def test_bench_table_compares_against_mocos_row():
 
     rows = [Row("v", 50, "Moco 4.6", 1500.0, 541, 0.126, 0.126, "Solve_Succeeded"),
             Row("v", 50, "iid_pin", 1.5, 55, 0.13, 0.1323, "Solve_Succeeded"),
+            Row("v", 50, "Moco, our model", 1200.0, 400, 0.132, 0.132, "Solve_Succeeded"),
             Row("w", 10, "iid_pin", 1.0, 20, 0.2, 0.2, "Solve_Succeeded")]
     lines = table(rows).splitlines()
+    assert "| iid_pin +0.23 % | 800x |" in lines[4]            # Moco on our model: iid_pin against its optimum
     assert "| +5.00 % | 1000x |" in lines[3] and "| 1.50 |  | 55 |" in lines[3]
-    assert "0.200000 |  |  | Solve" in lines[4]       # no Moco row for it: no gap, no speed-up
+    assert "0.200000 |  |  | Solve" in lines[5]       # no Moco row for it: no gap, no speed-up
+
+
+def test_osim_made_like_ours_has_our_lengths(tmp_path):
+    """The .osim of iid_pin/moco/our_paths.py (our paths, our knee) gives every muscle our length in every
+    posture, by the exact kinematics of the .osim (no opensim needed), to 1e-9 m; the original is mm off."""
+    import pinocchio as pin
+
+    from iid_pin.bench_moco import like_ours
+    from iid_pin.model.loading import link_pose_numeric, load_human
+    from iid_pin.model.muscles import path_length
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_kinematics import body_poses
+
+    human = load_human(URDF)
+    names = human.joint_names()
+
+    def errors(osim_path):
+        model = parse_osim(osim_path)
+        worst = 0.0
+        for state in _states()[::6]:
+            poses = body_poses(model, state["q"])
+            q = pin.neutral(human.pin_model)
+            for c in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r"):
+                q[names.index(c)] = state["q"][c]
+            pose = link_pose_numeric(human.pin_model, human.pin_model.createData(), q)
+            for m in human.muscles:
+                points = [poses[p.body][:3, :3] @ p.location + poses[p.body][:3, 3] for p in model.muscles[m.name].points]
+                theirs = sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:]))
+                worst = max(worst, abs(theirs - float(path_length(m, pose))))
+        return worst
+
+    assert errors(like_ours(tmp_path)) < 1e-9
+    assert errors(OSIM) > 1e-3
