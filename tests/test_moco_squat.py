@@ -95,8 +95,8 @@ def test_muscle_forces_match_opensim_at_the_same_paths(oracle):
 def test_joint_moments_match_opensim(oracle):
     """Σ_i F_i r_i per coordinate with our paths (fitted via points, the patella on the tibia, the knee's pin
     centre) against OpenSim's, over states at the corners of Moco's bounds with random activations: RMS error
-    within 20 % of OpenSim's RMS moment, signs agreeing. Measured: knee 116 / 650 N m, ankle 44 / 327, hip
-    39 / 344 (the moment-arm errors of docs/models.md, up to 10 % at the knee, times forces of up to 19 kN)."""
+    within 20 % of OpenSim's RMS moment, signs agreeing. Measured (9 states): knee 96 / 680 N m, ankle 7 /
+    275, hip 48 / 349 (the moment-arm errors of docs/models.md, up to 10 % at the knee, times forces of up to 19 kN)."""
     states, answer = oracle
     element = _element()
     coords = answer["coordinates"]
