@@ -124,6 +124,10 @@ def test_problem_settings_reach_the_muscles():
                                     muscle={"": {}}, fiber_damping=False),
                           SimpleNamespace(muscles=list(model.values()), problem_file="p"), "forces.m")
     assert not plain.zero_activation_force                 # the default: no passive force with rigid tendons
+    settings = dict(load_problem(PROBLEM).elements[0].settings)
+    settings["muscle"] = {**settings["muscle"], "vas_int_r": {"max_isometric_force_scale": 3.0}}
+    own = Muscles.build("m", settings, SimpleNamespace(muscles=list(model.values()), problem_file="p"), "forces.m")
+    assert own.muscles[-1].max_isometric_force == pytest.approx(3 * model["vas_int_r"].max_isometric_force)   # replaces 2
 
 
 def test_squat_to_stand_boundary_conditions_and_bounds():

@@ -21,7 +21,6 @@ STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")
 MAX_FORCE_RATIO = 2.0   # eccentric force can exceed F_max (the force–velocity curve tops out near 1.8)
 PASSIVE_FORCE_RATIO = 2.0   # room above MAX_FORCE_RATIO for the passive force (bound form, f/F_max)
-MUSCLE_KEYS = ("max_isometric_force_scale", "active_force_width_scale", "passive_fiber_force")
 
 
 @dataclass
@@ -291,16 +290,17 @@ def _adjusted(muscles, settings, compliant, problem_file, key) -> list:
     for i, m in enumerate(muscles):
         if element_passive is False or (element_passive is None and i not in compliant):
             m = replace(m, ignore_passive_fiber_force=True)
-        for source in (overrides[""], overrides.get(m.name, {})):
-            changes = {}
-            if source.get("max_isometric_force_scale") is not None:
-                changes["max_isometric_force"] = m.max_isometric_force * source["max_isometric_force_scale"]
-            if source.get("active_force_width_scale") is not None:
-                changes["active_force_width_scale"] = source["active_force_width_scale"]
-            if source.get("passive_fiber_force") is not None:
-                changes["ignore_passive_fiber_force"] = not source["passive_fiber_force"]
-            m = replace(m, **changes)
-        out.append(m)
+        own = overrides.get(m.name, {})
+        chosen = {k: own[k] if own.get(k) is not None else overrides[""].get(k)
+                  for k in ("max_isometric_force_scale", "active_force_width_scale", "passive_fiber_force")}
+        changes = {}
+        if chosen["max_isometric_force_scale"] is not None:
+            changes["max_isometric_force"] = m.max_isometric_force * chosen["max_isometric_force_scale"]
+        if chosen["active_force_width_scale"] is not None:
+            changes["active_force_width_scale"] = chosen["active_force_width_scale"]
+        if chosen["passive_fiber_force"] is not None:
+            changes["ignore_passive_fiber_force"] = not chosen["passive_fiber_force"]
+        out.append(replace(m, **changes))
     return out
 
 
