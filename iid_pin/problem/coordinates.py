@@ -39,7 +39,8 @@ class CoordinateSpec:
     shift: float = 0.0              # fourier: the series at t + shift/f (periods)
     design: bool = False            # bspline: the control points are parameters (spline_design.py)
     start_at_rest: bool = False     # design bspline: the first order − 1 control points are one parameter
-    bounds: tuple | None = None     # design bspline: (lower, upper) of every control point
+    bounds: tuple | None = None     # (lower, upper), rad or m: a collocated joint's range (replacing the URDF's
+                                    # limits) or every control point's of a design bspline
     guess: list | None = None       # design bspline: the control points' guesses
 
     def coefficient_names(self) -> list:
@@ -74,22 +75,24 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
     offset = t.number("offset", 0.0)
     design = t.boolean("design", False)
     start_at_rest = t.boolean("start_at_rest", False)
-    bounds = t.raw("bounds")
+    bounds = _bounds(t)
     spline_guess = t.raw("guess")
     t.finish()
-    design_keys = [k for k in ("design", "start_at_rest", "bounds", "guess") if k in t.data]
+    design_keys = [k for k in ("design", "start_at_rest", "guess") if k in t.data]
     if kind != "bspline" and design_keys:
         raise t.error(design_keys[0], f"{design_keys[0]} is for bspline coordinates, this one is {kind}")
+    if bounds is not None and kind != "bspline" and (kind != "collocated" or combination):
+        raise t.error("bounds", f"bounds are for a collocated joint's own coordinate or design B-spline control "
+                                f"points, this one is {'a combination' if combination else kind}")
     if not design and [k for k in design_keys if k != "design"]:
         key = next(k for k in design_keys if k != "design")
         raise t.error(key, f"{key} is for control points that are parameters: add design = true")
+    if bounds is not None and kind == "bspline" and not design:
+        raise t.error("bounds", "bounds is for control points that are parameters: add design = true")
     if design:
-        bounds = _number_list(t, "bounds", bounds, 2, "[lower, upper] of the control points (rad or m)")
         if bounds is None:
             raise t.error("bounds", "design control points need bounds = [lower, upper] (rad or m): the outer "
                                     "loop scatters its starting designs in them")
-        if not bounds[0] < bounds[1]:
-            raise t.error("bounds", f"lower ({bounds[0]}) must be < upper ({bounds[1]})")
         spline_guess = _number_list(t, "guess", spline_guess, control_points, "the control points' guesses")
         if start_at_rest and order < 3:
             raise t.error("start_at_rest", f"order {order} has no acceleration to hold at rest: use order >= 3")
@@ -137,7 +140,7 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
             raise t.error("solve_for", f"{solve_for!r} is not a joint of the combination (with a non-zero weight)")
     spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key,
                           control_points, order, solve_for, coefficients_of, shift, design, start_at_rest,
-                          None if bounds is None else tuple(bounds), spline_guess)
+                          bounds, spline_guess)
     parameters = []
     if kind == "fourier" and coefficients_of is None:
         for label, guesses in (("A", guess_a), ("B", guess_b)):
@@ -166,6 +169,19 @@ def _number_list(t, key: str, value, size: int, what: str):
             isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)):
         raise t.error(key, f"must be a list of {size} finite numbers ({what}), got {value!r}")
     return [float(v) for v in value]
+
+
+def _bounds(t) -> tuple | None:
+    """``bounds = [lower, upper]`` (rad or m), lower < upper, or None."""
+    value = t.raw("bounds")
+    if value is None:
+        return None
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)):
+        raise t.error("bounds", f"must be [lower, upper], two finite numbers (rad or m), got {value!r}")
+    if not value[0] < value[1]:
+        raise t.error("bounds", f"lower ({value[0]}) must be < upper ({value[1]})")
+    return float(value[0]), float(value[1])
 
 
 def share_coefficients(specs: list, t) -> list:
