@@ -1,5 +1,6 @@
 """Benchmark: solve the jump problems under each transcription and print size, iterations and times."""
 
+import itertools
 import math
 import time
 from pathlib import Path
@@ -20,8 +21,7 @@ def run_benchmark(problems=None, intervals=50, transcriptions=("trapezoidal", "h
     header = (f"{'problem':<8} {'transcription':<16} {'N':>4} {'vars':>6} {'cons':>6} {'iter':>5} "
               f"{'build s':>8} {'solve s':>8} {'ms/iter':>8} {'objective':>10} {'T s':>6} {'h m':>6} status")
     out(header)
-    for problem, method, intervals in ((p, m, n) for p in problems or DEFAULT_PROBLEMS for m in transcriptions
-                                       for n in sizes):
+    for problem, method, intervals in itertools.product(problems or DEFAULT_PROBLEMS, transcriptions, sizes):
         spec = load_problem(problem, intervals=intervals, method=method, overrides=list(overrides))
         started = time.perf_counter()
         result, built = solve_problem(spec, out=None)
