@@ -5,7 +5,8 @@ Reads JSON from stdin: {"model": .osim path, "states": [{"q": {coordinate: value
 patella's knee_angle_r_beta = -knee_angle_r); the model is the example's muscle-driven one
 (iid_pin.moco.squat_study, with activation dynamics so that activations are states). Prints one
 JSON line: {"muscles": [names], "coordinates": [independent coordinates], "states": [{"length",
-"lengthening_speed", "tendon_force" (per muscle), "moment_arm" (per muscle, per coordinate)}], "version"}.
+"lengthening_speed", "tendon_force" (per muscle), "moment_arm" (per muscle, per coordinate), "acceleration"
+(per independent coordinate: the model's forward dynamics at the state)}], "version"}.
 """
 
 from __future__ import annotations
@@ -33,11 +34,12 @@ def evaluate(request: dict) -> dict:
             c.setSpeedValue(state, float(s["u"][c.getName()]))
         for m in muscles:
             m.setActivation(state, float(s["a"][m.getName()]))
-        model.realizeDynamics(state)
+        model.realizeAcceleration(state)
         out.append({"length": [m.getLength(state) for m in muscles],
                     "lengthening_speed": [m.getLengtheningSpeed(state) for m in muscles],
                     "tendon_force": [m.getTendonForce(state) for m in muscles],
-                    "moment_arm": [[m.computeMomentArm(state, c) for c in coords] for m in muscles]})
+                    "moment_arm": [[m.computeMomentArm(state, c) for c in coords] for m in muscles],
+                    "acceleration": [c.getAccelerationValue(state) for c in coords]})
     return {"muscles": [m.getName() for m in muscles], "coordinates": [c.getName() for c in coords],
             "states": out, "version": osim.GetVersion()}
 

@@ -2,8 +2,9 @@
 
 The request (JSON): {"task": "solve" | "evaluate", "model": .osim path, "activation_dynamics": bool,
 "mesh_intervals": N, "threads": n, "out": result JSON path, "solution": .sto path to write (solve),
-"states": .sto, "controls": .sto (evaluate)}. Writes {"task", "objective", "iterations", "wall_time",
-"status", "success", "version"} to ``out``. Moco's own log goes to this process's stdout.
+"states": .sto, "controls": .sto (evaluate; solve: optional, the initial guess instead of Moco's)}. Writes
+{"task", "objective", "iterations", "wall_time", "status", "success", "version"} to ``out``. Moco's own
+log goes to this process's stdout.
 
 Evaluating: Moco's initial guess of the same problem with the trajectory's states and controls written
 over it (its multipliers left at the guess's), solved with zero IPOPT iterations, so the objective is
@@ -51,9 +52,9 @@ def run(request: dict) -> dict:
     osim.Logger.removeFileSink()
     model = muscle_driven_model(request["model"], request["activation_dynamics"])
     study, solver = squat_study(model, request.get("mesh_intervals", 50), request.get("threads", 2))
-    evaluate = request["task"] == "evaluate"
-    if evaluate:
+    if request["task"] == "evaluate":
         solver.set_optim_max_iterations(0)
+    if request["task"] == "evaluate" or request.get("states"):
         solver.setGuess(_guess_from(solver, request["states"], request["controls"]))
     started = time.perf_counter()
     solution = study.solve()
