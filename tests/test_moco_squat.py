@@ -176,6 +176,36 @@ def test_bad_squat_settings_exit_2(tmp_path, capsys, edit, key, words):
     assert not out.exists()
 
 
+def test_free_midpoint_accelerations_need_forces_that_follow_the_state(tmp_path):
+    """midpoint_acceleration = "free" is refused with bound-form muscles (forces free at each point)."""
+    from iid_pin.errors import UserError
+    from iid_pin.problem.build import build_problem
+
+    text = (ROOT / "problems" / "squat_to_stand_activations.toml").read_text()
+    path = tmp_path / "p.toml"
+    path.write_text(text.replace('urdf = "../urdf/', f'urdf = "{ROOT}/urdf/').replace(
+        'method = "hermite_simpson"', 'method = "hermite_simpson"\nmidpoint_acceleration = "free"'))
+    with pytest.raises(UserError) as info:
+        build_problem(load_problem(path, intervals=4, overrides=["solver.compile=false"]))
+    assert info.value.key == "transcription.midpoint_acceleration" and "'muscles'" in str(info.value)
+
+
+def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
+    """With Moco's explicit Hermite–Simpson (free midpoint accelerations) the squat-to-stand at N = 25 reaches
+    Moco's optimum on the .osim made like ours (0.130019 at N = 50, docs/opensim.md) within 0.5 %; the
+    midpoints tied linearly to their nodes end 3.8 % above it (excitations alternating node to midpoint)."""
+    from iid_pin.problem.solve import solve_problem
+
+    objective = {}
+    for setting in ("free", "linear"):
+        spec = load_problem(PROBLEM, intervals=25, overrides=[f'transcription.midpoint_acceleration="{setting}"'])
+        result, _ = solve_problem(spec, out=None, warm_start=False)
+        assert result.converged
+        objective[setting] = result.objective
+    assert objective["free"] == pytest.approx(0.130019, rel=5e-3)
+    assert objective["linear"] > 1.03 * objective["free"]
+
+
 def test_bench_table_compares_against_mocos_row():
     """The gap is iid_pin's objective by Moco's goal against Moco's optimum, the speed-up Moco's wall time over ours."""
     from iid_pin.bench_moco import Row, table

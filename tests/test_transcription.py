@@ -30,7 +30,7 @@ def _defects_at(traj, T, coeffs):
     q = np.array([r[0] for r in rows])
     v = np.array([r[1] for r in rows])
     a = np.array([r[2] for r in rows])
-    if traj.name == "hermite_simpson":   # accelerations are variables at the nodes only
+    if traj.name == "hermite_simpson" and traj.w.shape[0] < 3 * q.size:   # accelerations at the nodes only
         a = a[:, ::2]
     f = ca.Function("d", [traj.w, T], [traj.defects])
     w = np.concatenate([q.ravel(order="F"), v.ravel(order="F"), a.ravel(order="F")])
@@ -52,6 +52,21 @@ def test_hermite_simpson_exact_for_cubic_motion_only(mesh):
     assert traj.n_points == 11
     assert np.max(np.abs(_defects_at(traj, T, [[0.1, -0.5, 2.0, 3.0], [1.0, 0.3, -4.0, -1.0]]))) < 1e-12
     assert np.max(np.abs(_defects_at(traj, T, [[0, 0, 0, 0, 0, 40.0], [0, 0, 0, 0, 0, 1.0]]))) > 1e-6
+
+
+@pytest.mark.parametrize("mesh", MESHES)
+def test_hermite_simpson_free_midpoints_exact_for_cubic_motion(mesh):
+    """midpoint_acceleration = "free": q, v, a variables at all 2N+1 points, still exact for cubic motion,
+    and a midpoint's acceleration is its own variable (not its nodes' mean)."""
+    T = ca.MX.sym("T")
+    traj = hermite_simpson(5, _bounds(), T, 0.5, nodes=MESHES[mesh](5), midpoint_acceleration="free")
+    assert traj.n_points == 11 and traj.w.shape[0] == 3 * 2 * 11
+    assert np.max(np.abs(_defects_at(traj, T, [[0.1, -0.5, 2.0, 3.0], [1.0, 0.3, -4.0, -1.0]]))) < 1e-12
+    assert np.max(np.abs(_defects_at(traj, T, [[0, 0, 0, 0, 0, 40.0], [0, 0, 0, 0, 0, 1.0]]))) > 1e-6
+    w = np.zeros(traj.w.shape[0])
+    w[-2 * 11:] = np.arange(2 * 11)            # a, column-major (joint, point)
+    a = np.array(ca.Function("a", [traj.w], [traj.a])(w))
+    assert np.allclose(a, np.arange(2 * 11).reshape(11, 2).T)
 
 
 def test_hermite_simpson_midpoint_acceleration_is_interpolated():

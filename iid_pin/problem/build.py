@@ -256,12 +256,27 @@ def _releases_final(spec, elements) -> bool:
     return asked and (instant or spec.method == "trapezoidal")
 
 
+def _check_midpoint_acceleration(spec: ProblemSpec, elements) -> None:
+    """``midpoint_acceleration = "free"`` needs every force at a midpoint to follow from the state there: no
+    element whose forces are free at each point (``instant_forces``) and no loop (its acceleration rows hold
+    at the nodes only, for the linear midpoints)."""
+    if spec.midpoint_acceleration != "free":
+        return
+    for e in elements:
+        if getattr(e, "instant_forces", False) or e.kind == "loop":
+            raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
+                            f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
+                            file=spec.path, key="transcription.midpoint_acceleration")
+
+
 def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool):
     """The transcription named in the spec, on its (possibly graded) mesh."""
     nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
-    make = {"trapezoidal": trapezoidal, "hermite_simpson": hermite_simpson}.get(spec.method)
-    if make is not None:
-        return make(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes)
+    if spec.method == "hermite_simpson":
+        return hermite_simpson(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes,
+                               midpoint_acceleration=spec.midpoint_acceleration)
+    if spec.method == "trapezoidal":
+        return trapezoidal(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes)
     breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
     return bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
                    nodes=nodes, breaks=breaks)
@@ -386,6 +401,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     parameter_names = [p.name for p in spec.parameters]
     pm = assemble(elements, sym, person_sym, body_weight, parameter_names)
     release_final = _releases_final(spec, elements)
+    _check_midpoint_acceleration(spec, elements)
     T = ca.MX.sym("T")
     traj = _trajectory(spec, bounds, T, duration_guess, release_final)
     K = traj.n_points

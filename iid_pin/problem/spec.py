@@ -14,6 +14,7 @@ from iid_pin.problem.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.solvers.criteria import CRITERIA
 from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
+from iid_pin.transcription.collocation import MIDPOINT_ACCELERATIONS
 
 MODES = ("cost", "constraint")
 OUTER_METHODS = ("complex",)
@@ -108,6 +109,7 @@ class ProblemSpec:
     outer: OuterSpec | None = None
     grade: float = 0.0           # slope (rise over run) the model stands on: gravity pitched by atan(grade)
     joint_origins: dict = field(default_factory=dict)   # environment joint -> origin xyz in its parent (m)
+    midpoint_acceleration: str = "linear"   # Hermite–Simpson: "linear" across an interval, or "free" (collocation.py)
 
 
 def _goals(tables: list, default_mode: str, taken: set) -> list:
@@ -396,6 +398,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     # optional mesh grading: intervals refine_factor times shorter after the fraction refine_after of T
     refine_after = tr.number("refine_after", None, low=0.05, high=0.95)
     refine_factor = tr.number("refine_factor", 4.0, low=1.0, high=50.0)
+    midpoint_acceleration = tr.string("midpoint_acceleration", "linear", choices=MIDPOINT_ACCELERATIONS)
     tr.finish()
     if control_points < order:
         raise tr.error("control_points", f"must be >= order ({order})")
@@ -451,4 +454,4 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         duration_guess=d_guess, duration_min=d_min, duration_max=d_max, initial_posture=posture,
         initial_free=free, final_guess=final_posture, elements=elements, goals=goals, parameters=parameters,
         coordinates=coordinates, solver=solver, outer=outer, grade=grade,
-        joint_origins=joint_origins)
+        joint_origins=joint_origins, midpoint_acceleration=midpoint_acceleration)

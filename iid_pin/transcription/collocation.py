@@ -11,6 +11,8 @@ import numpy as np
 from iid_pin.transcription.base import (JointBounds, Trajectory, hermite_simpson_defects, linear_guess, stack_columns,
                                         trapezoid_defects)
 
+MIDPOINT_ACCELERATIONS = ("linear", "free")    # Hermite–Simpson's accelerations at the midpoints (hermite_simpson)
+
 
 def _point_variables(prefix: str, n: int, K: int, bounds: JointBounds, tau: np.ndarray, duration: float):
     q = ca.MX.sym(f"{prefix}q", n, K)
@@ -55,14 +57,18 @@ def trapezoidal(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess:
 
 
 def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_guess: float,
-                    release_final: bool = False, nodes: np.ndarray | None = None) -> Trajectory:
+                    release_final: bool = False, nodes: np.ndarray | None = None,
+                    midpoint_acceleration: str = "linear") -> Trajectory:
     """Separated Hermite–Simpson collocation: nodes and interval midpoints are constraint points (2N+1).
 
-    q and v are variables at nodes and midpoints; the acceleration (the control) is a variable at the
-    nodes and linear across each interval, a_mid = (a_k + a_k+1)/2, as in OpenSim Moco. Free midpoint
-    accelerations would let a "+A at nodes, −A/2 at midpoints" pattern satisfy inverse dynamics point by
-    point without moving the body (Simpson's rule integrates it to zero). ``release_final``: as in
-    trapezoidal.
+    q and v are variables at nodes and midpoints. The acceleration (the control), ``midpoint_acceleration``:
+    "linear", a variable at the nodes and linear across each interval, a_mid = (a_k + a_k+1)/2: free
+    midpoint accelerations would let a "+A at nodes, −A/2 at midpoints" pattern satisfy inverse dynamics
+    point by point without moving the body (Simpson's rule integrates it to zero) where forces are free
+    at each point. "free", a variable at every point, set at a midpoint by the dynamics there (OpenSim
+    Moco's explicit Hermite–Simpson): sound where every force follows from the state (activation
+    dynamics); there the linear tie over-constrains the midpoints (docs/opensim.md, Against Moco).
+    ``release_final``: as in trapezoidal ("linear" only).
     """
     N = n_intervals
     n = len(bounds.names)
@@ -70,6 +76,8 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
     tau = np.empty(2 * N + 1)
     tau[0::2] = node_tau
     tau[1::2] = 0.5 * (node_tau[:-1] + node_tau[1:])
+    if midpoint_acceleration == "free":
+        return _hermite_simpson_free(tau, node_tau, bounds, T, duration_guess)
     q = ca.MX.sym("q", n, 2 * N + 1)
     v = ca.MX.sym("v", n, 2 * N + 1)
     a_nodes = ca.MX.sym("a", n, N + 1)
@@ -88,15 +96,27 @@ def hermite_simpson(n_intervals: int, bounds: JointBounds, T: ca.MX, duration_gu
         spread[N, 2 * N - 1], spread[N - 1, 2 * N - 1] = 0.0, 1.0
     a = ca.mtimes(a_nodes, ca.sparsify(ca.DM(spread)))
     a_kin = ca.horzcat(a[:, :-1], a_nodes[:, -2]) if release_final else a
+    return _hs_trajectory(tau, node_tau, q, v, a, a_kin, w, lower, upper, guess, T)
+
+
+def _hs_trajectory(tau, node_tau, q, v, a, a_kin, w, lower, upper, guess, T) -> Trajectory:
+    """The Hermite–Simpson Trajectory of point variables q, v and point accelerations a (a_kin integrated)."""
+    n = q.shape[0]
     h = _steps(node_tau, n, T)
     q_mid, q_simpson = hermite_simpson_defects(q, v, h)
     v_mid, v_simpson = hermite_simpson_defects(v, a_kin, h)
     dtau = np.diff(node_tau)
-    weights = np.zeros(2 * N + 1)
+    weights = np.zeros(len(tau))
     weights[0:-1:2] += dtau / 6
     weights[2::2] += dtau / 6
     weights[1::2] += 4 * dtau / 6
     return Trajectory("hermite_simpson", tau, w, lower, upper, guess, q, v, a,
                       ca.vertcat(ca.vec(q_mid), ca.vec(v_mid), ca.vec(q_simpson), ca.vec(v_simpson)),
                       weights, ["midpoint q", "midpoint v", "simpson q", "simpson v"],
-                      node_points=np.arange(0, 2 * N + 1, 2))
+                      node_points=np.arange(0, len(tau), 2))
+
+
+def _hermite_simpson_free(tau, node_tau, bounds: JointBounds, T: ca.MX, duration_guess: float) -> Trajectory:
+    """Hermite–Simpson with q, v and a variables at every point (``midpoint_acceleration = "free"``)."""
+    q, v, a, w, lower, upper, guess = _point_variables("", len(bounds.names), len(tau), bounds, tau, duration_guess)
+    return _hs_trajectory(tau, node_tau, q, v, a, a, w, lower, upper, guess, T)
