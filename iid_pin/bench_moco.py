@@ -21,6 +21,7 @@ from iid_pin.errors import UserError
 ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
+OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
 VARIANTS = {   # name -> (problem file, Moco's activation dynamics)
     "activation dynamics": ("problems/squat_to_stand.toml", True),
     "activations as controls": ("problems/squat_to_stand_activations.toml", False),
@@ -84,11 +85,30 @@ def like_ours(workdir: Path) -> Path:
                                      ("knee_r",))
 
 
+def _moco_row(tool: str, variant: str, mesh: int, request: dict, workdir: Path, name: str, moco_solve: str,
+              timeout: float, out) -> Row | None:
+    """Moco's row of one solve: solved, or with ``moco_solve == "reuse"`` read from ``workdir/name.json``
+    (None when that is not there: a long solve is never started by "reuse")."""
+    previous = workdir / f"{name}.json"
+    if moco_solve == "reuse":
+        if not previous.is_file():
+            out(f"{tool}, {variant}, N = {mesh}: no previous solve ({previous}); left out (--moco solve runs it)")
+            return None
+        solved = json.loads(previous.read_text())
+    else:
+        out(f"{tool}, {variant}, N = {mesh}: solving (log: {workdir / f'{name}.log'}) ...")
+        solved = moco({**request, "task": "solve", "solution": str(workdir / f"{name}_solution.sto")},
+                      workdir, name, timeout)
+    out(f"  {tool}: {solved['objective']:.6f}, {solved['iterations']} iterations, {solved['wall_time']:.1f} s")
+    return Row(variant, mesh, tool, solved["wall_time"], solved["iterations"], solved["objective"],
+               solved["objective"], solved["status"])
+
+
 def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_solve: str = "solve",
                 timeout: float = 4 * 3600.0, out=print, on_our_model: bool = False) -> list[Row]:
-    """[Moco's row, iid_pin's row] of one variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solve
-    from a previous run in ``workdir`` when there is one, its JSON); "skip" (iid_pin's row only).
-    ``on_our_model``: also Moco on the .osim made like ours (a third row, solved or reused likewise)."""
+    """Moco's row (if any), iid_pin's, and with ``on_our_model`` Moco's on the .osim made like ours, of one
+    variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solves from a previous run in ``workdir``,
+    their JSON; a solve not found there is left out); "skip" (iid_pin's row only)."""
     problem, dynamics = VARIANTS[variant]
     tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
     base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
@@ -99,53 +119,40 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
                      workdir, f"moco_evaluates_iid_pin_{tag}", timeout)
     row.moco_objective = evaluated["objective"]
     out(f"  Moco's goal on it: {row.moco_objective:.6f}")
-    previous = workdir / f"moco_{tag}.json"
     if moco_solve == "skip":
         return [row]
-    if moco_solve == "reuse" and previous.is_file():
-        solved = json.loads(previous.read_text())
-    else:
-        out(f"Moco {variant}, N = {mesh}: solving (log: {workdir / f'moco_{tag}.log'}) ...")
-        solved = moco({**base, "task": "solve", "solution": str(workdir / f"moco_{tag}_solution.sto")},
-                      workdir, f"moco_{tag}", timeout)
-    moco_row = Row(variant, mesh, f"Moco {solved['version'].split('-')[0]}", solved["wall_time"], solved["iterations"],
-                   solved["objective"], solved["objective"], solved["status"])
-    out(f"  {moco_row.objective:.6f}, {moco_row.iterations} iterations, {moco_row.wall_time:.1f} s")
-    rows = [moco_row, row]
+    version = evaluated["version"].split("-")[0]
+    rows = [_moco_row(f"Moco {version}", variant, mesh, base, workdir, f"moco_{tag}", moco_solve, timeout, out), row]
     if on_our_model:
-        previous = workdir / f"moco_like_iid_pin_{tag}.json"
-        if moco_solve == "reuse" and previous.is_file():
-            solved = json.loads(previous.read_text())
-        else:
-            out(f"Moco on our model, {variant}, N = {mesh}: solving ...")
-            solved = moco({**base, "model": str(like_ours(workdir)), "task": "solve",
-                           "solution": str(workdir / f"moco_like_iid_pin_{tag}_solution.sto")},
-                          workdir, f"moco_like_iid_pin_{tag}", timeout)
-        rows.append(Row(variant, mesh, "Moco, our model", solved["wall_time"], solved["iterations"], solved["objective"],
-                        solved["objective"], solved["status"]))
-        out(f"  {solved['objective']:.6f}, {solved['iterations']} iterations, {solved['wall_time']:.1f} s")
-    return rows
+        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir))}, workdir,
+                              f"moco_like_iid_pin_{tag}", moco_solve, timeout, out))
+    return [r for r in rows if r is not None]
+
+
+def _gap(row: Row, reference: Row | None) -> tuple[str, str]:
+    """(objective by Moco's goal against the reference's, speed-up) of iid_pin's row."""
+    if reference is None:
+        return "", ""
+    return (f"{100 * (row.moco_objective - reference.objective) / reference.objective:+.2f} %",
+            f"{reference.wall_time / row.wall_time:.0f}x")
 
 
 def table(rows: list[Row]) -> str:
-    """The Markdown table: per variant and mesh Moco's row, then iid_pin's with the gap and the speed-up."""
+    """The Markdown table: per variant and mesh Moco's row, iid_pin's with its gap and speed-up against it, and
+    Moco's on our model with iid_pin's gap and speed-up against that ("iid_pin ...")."""
     lines = ["| variant | N | tool | wall s | of it IPOPT s | iterations | objective (own) | objective (Moco's goal) | "
              "vs Moco | speed-up | status |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
-    reference, mine = {}, {}
+    moco = {(r.variant, r.mesh): r for r in rows if r.tool.startswith("Moco") and r.tool != OUR_MODEL}
+    mine = {(r.variant, r.mesh): r for r in rows if not r.tool.startswith("Moco")}
     for r in rows:
         key = (r.variant, r.mesh)
-        if r.tool.startswith("Moco") and key not in reference:
-            reference[key] = r
+        if r.tool == OUR_MODEL:
+            gap, speed = ("", "") if key not in mine else _gap(mine[key], r)
+            gap = gap and f"iid_pin {gap}"
+        elif r.tool.startswith("Moco"):
             gap = speed = ""
-        elif r.tool.startswith("Moco"):       # Moco on our model: iid_pin's objective against this optimum
-            ours = mine.get(key)
-            gap = "" if ours is None else f"iid_pin {100 * (ours.moco_objective - r.objective) / r.objective:+.2f} %"
-            speed = "" if ours is None else f"{r.wall_time / ours.wall_time:.0f}x"
         else:
-            mine[key] = r
-            m = reference.get(key)
-            gap = "" if m is None else f"{100 * (r.moco_objective - m.objective) / m.objective:+.2f} %"
-            speed = "" if m is None else f"{m.wall_time / r.wall_time:.0f}x"
+            gap, speed = _gap(r, moco.get(key))
         wall = f"{r.wall_time:.1f}" if r.wall_time >= 10 else f"{r.wall_time:.2f}"
         ipopt = "" if r.ipopt_time != r.ipopt_time else f"{r.ipopt_time:.2f}"
         lines.append(f"| {r.variant} | {r.mesh} | {r.tool} | {wall} | {ipopt} | {r.iterations} | {r.objective:.6f} | "

@@ -4,8 +4,9 @@
 
 Prints a Markdown table (wall time, iterations, each tool's objective, iid_pin's solution by Moco's goal) and
 the machine's load. Needs `opensim` (pip install opensim). Moco's activation-dynamics solve at N = 50 takes
-about half an hour on 2 cores; --moco reuse takes Moco's solves already in DIR, --moco skip solves ours only
-(still evaluated by Moco's goal).
+about half an hour on 2 cores; --moco reuse takes Moco's solves already in DIR (and leaves out the rows of
+those it does not find there), --moco skip solves ours only (still evaluated by Moco's goal). --on-our-model
+adds Moco on the .osim made like our model, with iid_pin's gap and speed-up against that optimum.
 """
 
 import argparse
@@ -25,7 +26,7 @@ if __name__ == "__main__":
     parser.add_argument("--on-our-model", action="store_true",
                         help="also solve Moco on an .osim made like our model (our muscle paths and knee)")
     parser.add_argument("--moco", choices=["solve", "reuse", "skip"], default="solve",
-                        help="solve Moco's problem (default), reuse its solves found in the folder, or skip them")
+                        help="solve Moco's problems (default), reuse the solves found in the folder, or skip them")
     args = parser.parse_args()
     try:
         import importlib.util

@@ -218,6 +218,8 @@ def test_bench_table_compares_against_mocos_row():
     assert "| iid_pin +0.23 % | 800x |" in lines[4]            # Moco on our model: iid_pin against its optimum
     assert "| +5.00 % | 1000x |" in lines[3] and "| 1.50 |  | 55 |" in lines[3]
     assert "0.200000 |  |  | Solve" in lines[5]       # no Moco row for it: no gap, no speed-up
+    alone = table(rows[1:3]).splitlines()              # Moco's own solve not there (--moco reuse without it)
+    assert "| 0.130000 | 0.132300 |  |  |" in alone[2] and "| iid_pin +0.23 % | 800x |" in alone[3]
 
 
 def test_osim_made_like_ours_has_our_lengths(tmp_path):
