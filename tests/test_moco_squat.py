@@ -206,6 +206,37 @@ def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
     assert objective["linear"] > 1.03 * objective["free"]
 
 
+def test_moco_solution_as_our_guess(tmp_path):
+    """A solution written with Moco's column labels (iid_pin/moco/guess.py) starts our problem at that
+    solution: the built initial point has its objective, and its accelerations where OpenSim's are given."""
+    import casadi as ca
+
+    from iid_pin.io.sto import Table, sto_text
+    from iid_pin.moco.guess import COORDINATES, guess_from_moco
+    from iid_pin.problem.build import build_problem
+    from iid_pin.problem.solve import solve_problem
+
+    spec = load_problem(PROBLEM, intervals=4, overrides=["solver.compile=false"])
+    result, built = solve_problem(spec, out=None, warm_start=False)
+    template = built.guess_at(built.last_x)
+    out, names = template.outputs, built.elements[0].names
+    labels, columns = [], []
+    for c, prefix in COORDINATES.items():
+        i = built.joint_names.index(c)
+        labels += [f"{prefix}/value", f"{prefix}/speed"]
+        columns += [out["q"][i], out["v"][i]]
+    for k, m in enumerate(names):
+        labels += [f"/forceset/{m}/activation", f"/forceset/{m}"]
+        columns += [out["muscles_activation"][k], out["muscles_excitation"][k]]
+    path = tmp_path / "solution.sto"
+    path.write_text(sto_text(Table("moco", labels, out["time"].ravel(), np.array(columns).T)))
+    knee = built.joint_names.index("knee_angle_r")
+    guess = guess_from_moco(path, template, built.joint_names, names, accelerations={"knee_angle_r": out["a"][knee]})
+    assert np.allclose(guess.a[knee], out["a"][knee]) and np.allclose(guess.q, out["q"])
+    again = build_problem(spec, guess=guess)
+    assert float(ca.Function("f", [again.nlp["x"]], [again.nlp["f"]])(again.x0)) == pytest.approx(result.objective, rel=1e-9)
+
+
 def test_bench_table_compares_against_mocos_row():
     """The gap is iid_pin's objective by Moco's goal against Moco's optimum, the speed-up Moco's wall time over ours."""
     from iid_pin.bench_moco import Row, table
