@@ -190,3 +190,96 @@ def test_restarts_stay_within_the_budget():
     result = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5, budget=budget, restarts=3))
     assert result.status == "Budget_Exhausted" and result.evaluations == first.evaluations <= budget
     assert result.value == first.value
+
+
+# Complex-RF (Krus and Andersson 2003): the randomization factor and the forgetting factor
+RF = {"randomization": 0.3, "forgetting": 0.3}
+ROTATION = np.linalg.qr(np.random.default_rng(1).normal(size=(7, 7)))[0]
+
+
+def rotated_chebyshev(x):
+    """max_j j·|(Q(x − 0.3))_j| in 7 variables, 0 at x = 0.3: a max-type criterion whose kinks run
+    obliquely to the axes (like max-max over muscles and points); Box's complex collapses on them."""
+    return float(np.max(np.abs(ROTATION @ (np.asarray(x) - 0.3)) * np.arange(1, 8)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_randomization_keeps_the_complex_from_collapsing_on_kinks(seed):
+    box = minimize(rotated_chebyshev, [-2.0] * 7, [2.0] * 7, None, ComplexOptions(seed=seed, budget=4000))
+    rf = minimize(rotated_chebyshev, [-2.0] * 7, [2.0] * 7, None,
+                  ComplexOptions(seed=seed, budget=4000, randomization=0.3))
+    assert box.converged and box.value > 1e-3          # Box stops on a kink: 0.11, 0.067, 0.018
+    assert rf.converged and rf.value < 2e-5            # Complex-RF goes on down to the optimum
+    np.testing.assert_allclose(rf.x, 0.3, atol=2e-5)
+
+
+@pytest.mark.parametrize("name,options,rel", [
+    ("box_1965", RF, 1e-5), ("max_of_kinks", RF, 1e-5), ("post_office", {"forgetting": 0.3}, 1e-6),
+    ("rosen_suzuki", {"forgetting": 0.3}, 1e-4),
+    # the randomization's price at an optimum on an implicit constraint: perturbed reflections cross it, are
+    # pulled back to the centroid, and the complex shrinks before it arrives (seed 1: 2.3 % short)
+    ("post_office", {"randomization": 0.3}, 2.5e-2),
+    # ... which restarts in a box of 0.2 of the ranges around the best vertex mostly make up (seed 1: 0.2 %)
+    ("post_office", {"randomization": 0.3, "restarts": 5, "restart_scatter": 0.2}, 2e-3),
+])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_complex_rf_on_the_classic_problems(name, options, rel, seed):
+    fun, lower, upper, x0, x_star, f_star, _ = CLASSICS[name]
+    result = minimize(fun, lower, upper, x0, ComplexOptions(seed=seed, budget=5000, **options))
+    assert result.converged
+    assert result.value == pytest.approx(f_star, rel=rel, abs=1e-4)
+    assert result.value == np.nanmin(result.point_values)            # the best point seen is the answer
+
+
+def test_complex_rf_same_seed_same_run_and_off_is_box():
+    fun, lower, upper, x0, *_ = CLASSICS["post_office"]
+    a, b = (minimize(fun, lower, upper, x0, ComplexOptions(seed=7, **RF)) for _ in range(2))
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.value == b.value and a.evaluations == b.evaluations
+    box = minimize(fun, lower, upper, x0, ComplexOptions(seed=7))
+    off = minimize(fun, lower, upper, x0, ComplexOptions(seed=7, randomization=0.0, forgetting=0.0))
+    np.testing.assert_array_equal(box.points, off.points)
+    assert not np.array_equal(a.points[:len(box.points)], box.points[:len(a.points)])
+    np.testing.assert_array_equal(a.points[:8], box.points[:8])      # the same starting complex
+
+
+def test_forgetting_replaces_an_old_vertex_that_is_not_the_worst():
+    """With the values aged, a vertex that stays becomes the one reflected: some iteration replaces a
+    vertex whose value was not the largest (Box always replaces the worst)."""
+    fun, lower, upper, x0, *_ = CLASSICS["post_office"]
+    result = minimize(fun, lower, upper, x0, ComplexOptions(seed=3, forgetting=2.0, budget=400))
+    replaced_not_worst = 0
+    for before, after in zip(result.history, result.history[1:]):
+        changed = np.flatnonzero(np.any(before.vertices != after.vertices, axis=1))
+        if changed.size == 1 and before.values[changed[0]] < before.values.max():
+            replaced_not_worst += 1
+    assert replaced_not_worst > 0
+    plain = minimize(fun, lower, upper, x0, ComplexOptions(seed=3, budget=400))
+    for before, after in zip(plain.history, plain.history[1:]):
+        changed = np.flatnonzero(np.any(before.vertices != after.vertices, axis=1))
+        assert before.values[changed[0]] == before.values.max()
+
+
+def test_restart_scatter_puts_the_fresh_complex_around_the_best_vertex():
+    plain = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=5))
+    again = minimize(two_basins, [-2, -2], [2, 2], [-1, -1],
+                     ComplexOptions(seed=5, restarts=1, restart_scatter=0.1))
+    fresh = again.history[plain.iterations + 1].vertices
+    np.testing.assert_array_equal(fresh[0], plain.x)
+    # 0.1 of the range 4 around the best vertex at (-1, -1): within ±0.2 of it
+    assert np.all(np.abs(fresh - plain.x) <= 0.2 + 1e-12) and np.ptp(fresh, axis=0).max() > 0.05
+    # at a bound the box is shifted inside, keeping its width
+    from iid_pin.solvers.complex import _scatter_box
+    low, high = _scatter_box(np.zeros(2), np.ones(2), np.array([0.0, 0.99]), 0.2)
+    np.testing.assert_allclose(low, [0.0, 0.8]) and np.testing.assert_allclose(high, [0.2, 1.0])
+
+
+@pytest.mark.parametrize("options,words", [
+    (ComplexOptions(randomization=-0.1), "randomization = -0.1"),
+    (ComplexOptions(forgetting=-1.0), "forgetting = -1.0"),
+    (ComplexOptions(restart_scatter=0.0), "restart_scatter = 0.0"),
+    (ComplexOptions(restart_scatter=1.5), "restart_scatter = 1.5"),
+])
+def test_bad_complex_rf_options_raise(options, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        minimize(lambda x: 0.0, [0.0, 0.0], [1.0, 1.0], None, options)

@@ -202,6 +202,12 @@ def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     (_outer("peak", 0), "solver.outer.criterion", "known: max_max, objective, term"),
     (_outer("max_max", 0, "restarts = -1\n"), "solver.outer.restarts", "must be >= 0"),
     (_outer("max_max", 0, "time_limit = 0.0\n"), "solver.outer.time_limit", "must be > 0 s"),
+    (_outer("max_max", 0, "randomization = -0.3\n"), "solver.outer.randomization", "must be >= 0.0"),
+    (_outer("max_max", 0, 'randomization = "0.3"\n'), "solver.outer.randomization", "must be a number"),
+    (_outer("max_max", 0, "forgeting = 0.3\n"), "solver.outer.forgeting", "did you mean 'forgetting'"),
+    (_outer("max_max", 0, "forgetting = 11.0\n"), "solver.outer.forgetting", "must be <= 10.0"),
+    (_outer("max_max", 0, "restart_scatter = 0.0\n"), "solver.outer.restart_scatter", "must be in (0, 1]"),
+    (_outer("max_max", 0, "restart_scatter = 1.5\n"), "solver.outer.restart_scatter", "must be <= 1.0"),
 ])
 def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, key, words):
     path = _write(tmp_path, "muscle_effort", outer)
@@ -210,3 +216,25 @@ def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, ke
     err = capsys.readouterr().err
     assert str(path) in err and f"[{key}]" in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
+    """[solver.outer] randomization, forgetting and restart_scatter are the Complex method's options (read
+    back from the options solve_outer hands to minimize; the run itself is stubbed)."""
+    path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, "randomization = 0.3\nforgetting = 0.2\n"
+                                                                  "restart_scatter = 0.25\nrestarts = 2\n"))
+    spec = load_problem(path)
+    assert (spec.outer.randomization, spec.outer.forgetting, spec.outer.restart_scatter) == (0.3, 0.2, 0.25)
+    seen = {}
+
+    def stub(fun, lower, upper, x0, options, **_):
+        seen["options"] = options
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("iid_pin.solvers.outer.minimize", stub)
+    with pytest.raises(KeyboardInterrupt):
+        solve_outer(spec)
+    o = seen["options"]
+    assert (o.randomization, o.forgetting, o.restart_scatter, o.restarts) == (0.3, 0.2, 0.25, 2)
+    default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
+    assert (default.randomization, default.forgetting, default.restart_scatter) == (0.0, 0.0, 1.0)

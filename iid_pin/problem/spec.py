@@ -74,6 +74,9 @@ class OuterSpec:
     workers: int                 # Dask worker processes for the starting vertices; 0: in this process
     restarts: int = 0            # fresh complexes around the best vertex after convergence
     time_limit: float | None = None   # s of wall time at most
+    randomization: float = 0.0   # Complex-RF (Krus and Andersson 2003): noise on new points, of the spread
+    forgetting: float = 0.0      # Complex-RF: the ageing of the vertices that stay
+    restart_scatter: float = 1.0  # a restart's fresh points: this fraction of each bound range around the best
 
 
 @dataclass
@@ -256,7 +259,12 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     workers = t.number("workers", 2, low=0, high=256, integer=True)
     restarts = t.number("restarts", 0, low=0, high=1000, integer=True)
     time_limit = t.number("time_limit", None)
+    randomization = t.number("randomization", 0.0, low=0.0, high=2.0)
+    forgetting = t.number("forgetting", 0.0, low=0.0, high=10.0)
+    restart_scatter = t.number("restart_scatter", 1.0, high=1.0)
     t.finish()
+    if not restart_scatter > 0:
+        raise t.error("restart_scatter", f"the fraction of the bound ranges must be in (0, 1], got {restart_scatter}")
     if time_limit is not None and not time_limit > 0:
         raise t.error("time_limit", f"the wall-time limit must be > 0 s, got {time_limit}")
     for name in names:
@@ -293,7 +301,7 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     if criterion == "max_max" and not any(e.element == "muscles" for e in elements):
         raise t.error("criterion", "max_max reads the muscle forces: the problem has no muscles element")
     return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers,
-                     restarts, time_limit)
+                     restarts, time_limit, randomization, forgetting, restart_scatter)
 
 
 def _joint_origins(table: Table) -> dict:

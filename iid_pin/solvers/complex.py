@@ -2,6 +2,12 @@
 comparison with other methods", Computer J. 8(1) 42-52): derivative-free minimization of f(x) within
 explicit bounds l <= x <= u and implicit constraints that are known only by evaluating a point.
 
+Options, all off by default (then it is Box's method): Krus and Andersson's Complex-RF (P. Krus, J.
+Andersson, "Optimizing optimization for design optimization", ASME DETC 2003; J. Andersson, "Multiobjective
+optimization in engineering design", Linköping 2001) adds a random perturbation to every new point,
+proportional to the complex's spread (``randomization``), and ages the values of the vertices that stay
+(``forgetting``); ``restart_scatter`` puts a restart's fresh complex in a box around the best vertex.
+
 ``fun(x)`` returns the value of a point; None, NaN or inf marks a point that violates an implicit
 constraint (in the outer loop: an inner solve that failed). The k starting vertices are evaluated together
 through ``map_fn(fun, points)`` (a process pool's or a Dask client's map); the iterations then move one
@@ -37,6 +43,9 @@ class ComplexOptions:
     seed: int = 0                # of the numpy Generator that scatters the starting vertices
     restarts: int = 0            # after convergence: a fresh complex around the best vertex, this many times
     time_limit: float | None = None   # s of wall time at most (checked between evaluations)
+    randomization: float = 0.0   # Complex-RF's R: noise of ±R/2 of the complex's spread on each new point
+    forgetting: float = 0.0      # Complex-RF's γ: the values of the vertices that stay worsen each iteration
+    restart_scatter: float = 1.0  # a restart's fresh points: in this fraction of each bound range around the best
 
 
 @dataclass(frozen=True)
@@ -93,6 +102,11 @@ def check_options(options: ComplexOptions, lower, upper, x0=None) -> tuple[np.nd
         raise ValueError(f"restarts = {options.restarts}: it must be >= 0")
     if options.time_limit is not None and not options.time_limit > 0:
         raise ValueError(f"time_limit = {options.time_limit}: it must be > 0 s")
+    if not options.randomization >= 0 or not options.forgetting >= 0:
+        raise ValueError(f"randomization = {options.randomization}, forgetting = {options.forgetting}: "
+                         "they must be >= 0 (Krus and Andersson: 0.3 each)")
+    if not 0 < options.restart_scatter <= 1:
+        raise ValueError(f"restart_scatter = {options.restart_scatter}: it must be in (0, 1]")
     if x0 is not None:
         x0 = np.asarray(x0, float).ravel()
         if x0.size != n or np.any(x0 < lower) or np.any(x0 > upper):
@@ -164,11 +178,19 @@ def _retreat(x, centroid, best, tries: int):
     return 0.5 * (x + (centroid if tries <= HALVINGS else best))
 
 
-def _start(run: _Run, lower, upper, k: int, x0, rng) -> tuple[np.ndarray | None, np.ndarray | None, str]:
-    """The starting complex: x0 (if given) and random points within the bounds, those that violate an
-    implicit constraint moved halfway towards the centroid of the feasible ones, all evaluated in batches."""
-    n = lower.size
-    vertices = lower + rng.random((k, n)) * (upper - lower)
+def _scatter_box(lower, upper, x, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box of ``fraction`` of each bound range centred on ``x``, shifted to lie within the bounds."""
+    width = fraction * (upper - lower)
+    low = np.clip(x - 0.5 * width, lower, upper - width)
+    return low, low + width
+
+
+def _start(run: _Run, lower, upper, k: int, x0, rng, box=None) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+    """The starting complex: x0 (if given) and random points within ``box`` (default: the bounds), those that
+    violate an implicit constraint moved halfway towards the centroid of the feasible ones, all evaluated in
+    batches."""
+    low, high = (lower, upper) if box is None else box
+    vertices = low + rng.random((k, lower.size)) * (high - low)
     if x0 is not None:
         vertices[0] = x0
     values = np.array(run.many(list(vertices)))
@@ -203,36 +225,71 @@ def _incomplete(run, vertices, values, status, started) -> ComplexResult:
                          [], points, np.array(run.values), time.perf_counter() - started)
 
 
-def _iterate(run, vertices, values, lower, upper, options, history, progress) -> str:
-    """Box's iterations on the complex (changed in place) until it converges or must end; its status."""
+def _forgetting_rate(options: ComplexOptions, k: int) -> float:
+    """Krus and Andersson's K = 1 − (α/2)^(γ/k): each iteration the vertices' ranking values rise by K times
+    their spread, so a vertex that stays long enough becomes the worst whatever its value."""
+    return 1.0 - (options.alpha / 2.0) ** (options.forgetting / k) if options.forgetting > 0 else 0.0
+
+
+def _noise(rng, vertices, lower, upper, size: float) -> np.ndarray | float:
+    """Complex-RF's perturbation, uniform in ±size/2 of each bound range times the complex's largest relative
+    spread (the largest over the variables, not each one's: a complex that collapsed in one direction along a
+    ridge opens up again in it). 0 (and no random draw, so Box's runs stay as they were) when size is 0."""
+    if size <= 0:
+        return 0.0
+    spread = np.max((vertices.max(axis=0) - vertices.min(axis=0)) / (upper - lower))
+    return size * spread * (upper - lower) * (rng.random(lower.size) - 0.5)
+
+
+def _iterate(run, vertices, values, lower, upper, options, history, progress, rng) -> str:
+    """Box's iterations on the complex (changed in place) until it converges or must end; its status. With
+    Complex-RF's options, each new point is perturbed (by half as much at every retreat, so a retreat still
+    reaches the centroid when the region there is convex) and the vertices are ranked
+    by their aged values."""
     k = len(values)
+    aged = values.copy()                   # the ranking values: the values plus the forgetting's ageing
+    rate = _forgetting_rate(options, k)
     calm = 0
     while True:
         status = CONVERGED if calm >= options.patience else _out_of_time(run)
         if status:
             return status
-        worst = int(np.argmax(values))
+        aged += rate * (aged.max() - aged.min())
+        worst = int(np.argmax(aged))
         others = np.arange(k) != worst
         centroid = vertices[others].mean(axis=0)
         best = vertices[int(np.argmin(values))]
-        x = inside(centroid + options.alpha * (centroid - vertices[worst]), lower, upper)
+        step = centroid + options.alpha * (centroid - vertices[worst])
+        x = inside(step + _noise(rng, vertices, lower, upper, options.randomization), lower, upper)
         tries = 0
         while True:
             value = run.single(x)
-            if not np.isnan(value) and value <= values[others].max():
+            if not np.isnan(value) and value <= aged[others].max():
                 break                      # feasible and no longer the worst: accepted
             tries += 1
             x = _retreat(x, centroid, best, tries)
             status = STALLED if x is None else _out_of_time(run)
             if status:
                 return status
-        vertices[worst], values[worst] = x, value
+            size = options.randomization * 0.5 ** tries   # it shrinks with the step: the retreat still ends
+            x = inside(x + _noise(rng, vertices, lower, upper, size), lower, upper)
+        vertices[worst], values[worst], aged[worst] = x, value, value
         record = Iteration(len(history), vertices.copy(), values.copy(), len(run.values),
                            *spreads(vertices, values, lower, upper))
         history.append(record)
         calm = calm + 1 if record.value_spread <= options.value_tol and record.point_spread <= options.point_tol else 0
         if progress is not None:
             progress(record)
+
+
+def _best_seen(run: _Run, x, value: float) -> tuple[np.ndarray, float]:
+    """``x`` and ``value``, or the best point ever evaluated if it is better (the forgetting can drop the best
+    vertex from the complex; without it the best vertex is the best point seen)."""
+    values = np.array(run.values)
+    if np.isnan(values).all() or not np.nanmin(values) < value:
+        return x, value
+    i = int(np.nanargmin(values))
+    return run.points[i].copy(), float(values[i])
 
 
 def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOptions(), map_fn=map,
@@ -245,7 +302,8 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
     every iteration with its Iteration record.
 
     With ``options.restarts``, a converged complex is replaced by a fresh one, the best vertex and k − 1
-    new random points (Box's remedy for a complex that collapsed early, far from the optimum), until a
+    new random points (Box's remedy for a complex that collapsed early, far from the optimum; within
+    ``options.restart_scatter`` of each bound range around the best vertex), until a
     restart no longer improves the best value by more than ``value_tol``·max(1, |best|), or the restarts, the
     budget or the time run out. The history runs on through the restarts."""
     lower, upper, k = check_options(options, lower, upper, x0)
@@ -262,9 +320,9 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
                                  *spreads(vertices, values, lower, upper)))
         if progress is not None:
             progress(history[-1])
-        status = _iterate(run, vertices, values, lower, upper, options, history, progress)
+        status = _iterate(run, vertices, values, lower, upper, options, history, progress, rng)
         best = int(np.argmin(values))
-        x, value = vertices[best].copy(), float(values[best])
+        x, value = _best_seen(run, vertices[best].copy(), float(values[best]))
         if restart > 0 and value >= previous - options.value_tol * max(1.0, abs(previous)):
             break                          # the fresh complex came back to the same best: accepted
         if status != CONVERGED or restart == options.restarts:
@@ -273,7 +331,8 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
         if run.left < k:
             status = BUDGET                # not enough evaluations left for a fresh complex
             break
-        fresh, fresh_values, start_status = _start(run, lower, upper, k, x, rng)
+        box = None if options.restart_scatter >= 1 else _scatter_box(lower, upper, x, options.restart_scatter)
+        fresh, fresh_values, start_status = _start(run, lower, upper, k, x, rng, box)
         if start_status:                   # no whole fresh complex (budget, time, Ctrl-C): keep the best seen
             status = start_status
             if fresh_values is not None and np.nanmin(fresh_values, initial=np.inf) < value:

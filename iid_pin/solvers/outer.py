@@ -100,7 +100,8 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     x0 = np.array([by_name[n].value for n in o.parameters])
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
                              patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
-                             time_limit=o.time_limit)
+                             time_limit=o.time_limit, randomization=o.randomization, forgetting=o.forgetting,
+                             restart_scatter=o.restart_scatter)
     # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
     # design too, and hand every inner solve the single NLP's answer as its start.
     inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
@@ -142,7 +143,9 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
         point_wall_time=[r.wall_time for r in evaluator.records], value=evaluator.best.value,
         options={"k": k, "alpha": o.alpha, "value_tol": o.value_tol, "point_tol": o.point_tol,
                  "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers,
-                 "restarts": o.restarts, "time_limit": o.time_limit or 0.0})
+                 "restarts": o.restarts, "time_limit": o.time_limit or 0.0,
+                 "randomization": o.randomization, "forgetting": o.forgetting,
+                 "restart_scatter": o.restart_scatter})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
