@@ -210,3 +210,19 @@ def test_bad_tendon_settings_exit_2(tmp_path, capsys, muscles, key, words):
     err = capsys.readouterr().err
     assert key in err and words in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("activation, scheme, explicit", [("dynamics", "free", None), ("bound", "linear", None),
+                                                           ("dynamics", "linear", "linear")])
+def test_auto_midpoint_accelerations_follow_the_force_model(activation, scheme, explicit):
+    """midpoint_acceleration = "auto" (the default): with activation dynamics every muscle force follows from
+    the state, so a midpoint's acceleration is its own variable (2N+1 of them); bound-form forces may jump at
+    each point, so the accelerations are tied to the nodes (N+1). An explicit setting wins."""
+    from iid_pin.problem.build import build_problem
+
+    overrides = [f"forces.muscles.activation={activation!r}".replace("'", '"')]
+    if explicit:
+        overrides.append(f'transcription.midpoint_acceleration="{explicit}"')
+    built = build_problem(load_problem(ROOT / "problems" / "svj.toml", intervals=4, overrides=overrides))
+    a = next(p for p in built.nlp["x"].primitives() if p.name() == "a")
+    assert a.shape[1] == {"free": 2 * 4 + 1, "linear": 4 + 1}[scheme]

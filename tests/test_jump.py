@@ -124,22 +124,26 @@ SVJA_BSPLINE = pytest.mark.xfail(
 
 
 @pytest.mark.parametrize("name", ["svj", pytest.param("svja", marks=SVJA_BSPLINE)])
-def test_bspline_and_hermite_simpson_agree_on_the_optimum(name, other_transcriptions, request):
+def test_bspline_with_25_control_points_stays_a_little_below_hermite_simpson(name, other_transcriptions, request):
+    """Hermite–Simpson with free midpoint accelerations (the bundled "auto") is the consistent scheme; a cubic
+    B-spline with 25 control points over the push-off cannot follow its activation-driven accelerations, so
+    it lands a little lower (measured SVJ 4.6 %), never above (docs/mesh_convergence.md)."""
     reference, _ = request.getfixturevalue(name)
     other = other_transcriptions[name, "bspline"]
     assert other.converged, other.status
-    assert other.objective == pytest.approx(reference.objective, rel=0.01)
+    assert 0.90 < other.objective / reference.objective < 1.0
 
 
 @pytest.mark.parametrize("name", ["svj", "svja"])
-def test_trapezoidal_takeoff_release_gains_a_little(name, other_transcriptions, request):
-    """With activation dynamics Hermite–Simpson integrates the take-off acceleration (forces are continuous)
-    but trapezoidal still releases it (integrated, it bought a 0.60 m jump at T = 1.5 s): the release is worth
-    a few percent of apex height at N=50 (measured 2.6 % SVJ, 4.7 % SVJA), never more than 8 %."""
+def test_trapezoidal_approaches_hermite_simpson_from_below(name, other_transcriptions, request):
+    """The trapezoidal rule has no midpoints (no tie between them and the nodes, no node/midpoint pattern)
+    and converges O(h) to the free Hermite–Simpson optimum from below (SVJ jump height 0.326 / 0.345 /
+    0.354 m at N = 50/100/200 against 0.358): at N = 50 its objective is a few percent short (measured SVJ
+    2.3 %, SVJA 2.9 %). The linear midpoint scheme of session 5 lay ~20 % below both."""
     reference, _ = request.getfixturevalue(name)
     other = other_transcriptions[name, "trapezoidal"]
     assert other.converged, other.status
-    assert 1.0 < other.objective / reference.objective < 1.08
+    assert 0.94 < other.objective / reference.objective < 1.0
 
 
 @pytest.mark.parametrize("name", ["svj", "svja"])

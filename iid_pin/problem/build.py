@@ -256,25 +256,29 @@ def _releases_final(spec, elements) -> bool:
     return asked and (instant or spec.method == "trapezoidal")
 
 
-def _check_midpoint_acceleration(spec: ProblemSpec, elements) -> None:
-    """``midpoint_acceleration = "free"`` needs every force at a midpoint to follow from the state there: no
-    element whose forces are free at each point (``instant_forces``) and no loop (its acceleration rows hold
-    at the nodes only, for the linear midpoints)."""
-    if spec.midpoint_acceleration != "free":
-        return
-    for e in elements:
-        if getattr(e, "instant_forces", False) or e.kind == "loop":
-            raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
-                            f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
-                            file=spec.path, key="transcription.midpoint_acceleration")
+def _midpoint_acceleration(spec: ProblemSpec, elements) -> str:
+    """The Hermite–Simpson midpoint scheme: "free" needs every force at a midpoint to follow from the state
+    there, so no element whose forces are free at each point (``instant_forces``: they would absorb a
+    node/midpoint zig-zag of the accelerations) and no loop (its acceleration rows hold at the nodes only).
+    "auto" takes "free" where that holds, else "linear"; an explicit "free" that does not hold is an error."""
+    unsound = [e for e in elements if getattr(e, "instant_forces", False) or e.kind == "loop"]
+    if spec.midpoint_acceleration == "auto":
+        return "linear" if unsound else "free"
+    if spec.midpoint_acceleration == "free" and unsound:
+        e = unsound[0]
+        raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
+                        f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
+                        file=spec.path, key="transcription.midpoint_acceleration")
+    return spec.midpoint_acceleration
 
 
-def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool):
+def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool,
+                midpoint_acceleration: str = "linear"):
     """The transcription named in the spec, on its (possibly graded) mesh."""
     nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
     if spec.method == "hermite_simpson":
         return hermite_simpson(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes,
-                               midpoint_acceleration=spec.midpoint_acceleration)
+                               midpoint_acceleration=midpoint_acceleration)
     if spec.method == "trapezoidal":
         return trapezoidal(spec.intervals, bounds, T, duration_guess, release_final=release_final, nodes=nodes)
     breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
@@ -401,9 +405,9 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     parameter_names = [p.name for p in spec.parameters]
     pm = assemble(elements, sym, person_sym, body_weight, parameter_names)
     release_final = _releases_final(spec, elements)
-    _check_midpoint_acceleration(spec, elements)
+    midpoints = _midpoint_acceleration(spec, elements)
     T = ca.MX.sym("T")
-    traj = _trajectory(spec, bounds, T, duration_guess, release_final)
+    traj = _trajectory(spec, bounds, T, duration_guess, release_final, midpoints)
     K = traj.n_points
     params = ca.MX.sym("parameters", len(parameter_names))
     param_symbols = {n: params[i] for i, n in enumerate(parameter_names)}

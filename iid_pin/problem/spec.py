@@ -112,7 +112,7 @@ class ProblemSpec:
     outer: OuterSpec | None = None
     grade: float = 0.0           # slope (rise over run) the model stands on: gravity pitched by atan(grade)
     joint_origins: dict = field(default_factory=dict)   # environment joint -> origin xyz in its parent (m)
-    midpoint_acceleration: str = "linear"   # Hermite–Simpson: "linear" across an interval, or "free" (collocation.py)
+    midpoint_acceleration: str = "auto"     # Hermite–Simpson: "linear" across an interval, "free", or "auto" (build.py)
 
 
 def _goals(tables: list, default_mode: str, taken: set) -> list:
@@ -406,7 +406,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     # optional mesh grading: intervals refine_factor times shorter after the fraction refine_after of T
     refine_after = tr.number("refine_after", None, low=0.05, high=0.95)
     refine_factor = tr.number("refine_factor", 4.0, low=1.0, high=50.0)
-    midpoint_acceleration = tr.string("midpoint_acceleration", "linear", choices=MIDPOINT_ACCELERATIONS)
+    midpoint_acceleration = tr.string("midpoint_acceleration", "auto", choices=MIDPOINT_ACCELERATIONS)
     tr.finish()
     if control_points < order:
         raise tr.error("control_points", f"must be >= order ({order})")

@@ -11,7 +11,8 @@ import numpy as np
 from iid_pin.transcription.base import (JointBounds, Trajectory, hermite_simpson_defects, linear_guess, stack_columns,
                                         trapezoid_defects)
 
-MIDPOINT_ACCELERATIONS = ("linear", "free")    # Hermite–Simpson's accelerations at the midpoints (hermite_simpson)
+MIDPOINT_ACCELERATIONS = ("auto", "linear", "free")   # Hermite–Simpson's midpoint accelerations (hermite_simpson);
+# "auto": the problem builder picks "free" where it is sound, else "linear" (problem/build.py)
 
 
 def _point_variables(prefix: str, n: int, K: int, bounds: JointBounds, tau: np.ndarray, duration: float):
