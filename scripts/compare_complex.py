@@ -14,7 +14,7 @@ import sys
 
 from iid_pin.solvers.compare import (compare, inner_gap, multistart, multistart_table, single_nlp, table,
                                      variant_table, variants)
-from iid_pin.solvers.compare_jump import compare_jump, jump_table
+from iid_pin.tasks.jump_comparison import compare_jump, jump_table
 
 PROBLEMS = ("problems/pedaling_complex.toml", "problems/pedaling_complex_max_max.toml")
 JUMP, JUMP_NLP = "problems/svj_complex.toml", "problems/svj.toml"
