@@ -11,6 +11,26 @@ from iid_pin.problem.spec import load_problem
 DEFAULT_PROBLEMS = ("problems/svj.toml", "problems/svja.toml")
 
 
+def solve_row(problem, method: str, intervals: int, overrides=()) -> dict:
+    """Solve one problem file with one transcription at ``intervals``; its sizes, iterations, times and
+    headline numbers (NaN where the problem has no such number)."""
+    spec = load_problem(problem, intervals=intervals, method=method, overrides=list(overrides))
+    started = time.perf_counter()
+    result, built = solve_problem(spec, out=None)
+    total = time.perf_counter() - started
+    names = list(result.joint_names)
+    knee = math.degrees(result.q[-1, names.index("knee_angle")]) if "knee_angle" in names else float("nan")
+    return {
+        "problem": Path(problem).stem, "transcription": method, "intervals": intervals,
+        "variables": built.nlp["x"].shape[0], "constraints": built.nlp["g"].shape[0],
+        "iterations": result.iterations, "solve_time": result.wall_time, "build_time": total - result.wall_time,
+        "ms_per_iteration": 1e3 * result.wall_time / max(result.iterations, 1), "objective": result.objective,
+        "push_off_time": result.summary.get("push_off_time", float("nan")),
+        "jump_height": result.summary.get("jump_height", float("nan")), "knee_takeoff_deg": knee,
+        "status": result.status,
+    }
+
+
 def run_benchmark(problems=None, intervals=50, transcriptions=("trapezoidal", "hermite_simpson", "bspline"),
                   out=print, overrides=()) -> list[dict]:
     """Solve each problem × transcription once per mesh size in ``intervals`` (an int or a list; with the
@@ -22,19 +42,7 @@ def run_benchmark(problems=None, intervals=50, transcriptions=("trapezoidal", "h
               f"{'build s':>8} {'solve s':>8} {'ms/iter':>8} {'objective':>10} {'T s':>6} {'h m':>6} status")
     out(header)
     for problem, method, intervals in itertools.product(problems or DEFAULT_PROBLEMS, transcriptions, sizes):
-        spec = load_problem(problem, intervals=intervals, method=method, overrides=list(overrides))
-        started = time.perf_counter()
-        result, built = solve_problem(spec, out=None)
-        total = time.perf_counter() - started
-        row = {
-            "problem": Path(problem).stem, "transcription": method, "intervals": intervals,
-            "variables": built.nlp["x"].shape[0], "constraints": built.nlp["g"].shape[0],
-            "iterations": result.iterations, "solve_time": result.wall_time,
-            "build_time": total - result.wall_time,
-            "ms_per_iteration": 1e3 * result.wall_time / max(result.iterations, 1),
-            "objective": result.objective, "push_off_time": result.summary.get("push_off_time", float("nan")),
-            "jump_height": result.summary.get("jump_height", float("nan")), "status": result.status,
-        }
+        row = solve_row(problem, method, intervals, overrides)
         rows.append(row)
         out(f"{row['problem']:<8} {method:<16} {intervals:>4} {row['variables']:>6} {row['constraints']:>6} "
             f"{row['iterations']:>5} {row['build_time']:>8.2f} {row['solve_time']:>8.2f} "
@@ -51,22 +59,15 @@ def mesh_convergence(problems=None, intervals: int = 50, transcriptions=("trapez
     out("| problem | transcription | N | iterations | solve s | jump height m | Δ % | push-off s | Δ % "
         "| knee at take-off ° | status |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for problem in problems or DEFAULT_PROBLEMS:
-        for method in transcriptions:
-            previous = None
-            for factor in factors:
-                n = intervals * factor
-                spec = load_problem(problem, intervals=n, method=method, overrides=overrides)
-                result, _ = solve_problem(spec, out=None)
-                height, push_off = result.summary["jump_height"], result.summary["push_off_time"]
-                knee = math.degrees(result.q[-1, result.joint_names.index("knee_angle")])
-                change = (("", "") if previous is None else
-                          tuple(f"{100 * (x / p - 1):+.1f}" for x, p in zip((height, push_off), previous)))
-                previous = (height, push_off)
-                rows.append({"problem": Path(problem).stem, "transcription": method, "intervals": n,
-                             "iterations": result.iterations, "solve_time": result.wall_time,
-                             "jump_height": height, "push_off_time": push_off, "knee_takeoff_deg": knee,
-                             "status": result.status})
-                out(f"| {Path(problem).stem} | {method} | {n} | {result.iterations} | {result.wall_time:.1f} "
-                    f"| {height:.4f} | {change[0]} | {push_off:.4f} | {change[1]} | {knee:.1f} | {result.status} |")
+    for problem, method in itertools.product(problems or DEFAULT_PROBLEMS, transcriptions):
+        previous = None
+        for factor in factors:
+            row = solve_row(problem, method, intervals * factor, overrides)
+            current = (row["jump_height"], row["push_off_time"])
+            change = ("", "") if previous is None else tuple(f"{100 * (x / p - 1):+.1f}" for x, p in zip(current, previous))
+            previous = current
+            rows.append(row)
+            out(f"| {row['problem']} | {method} | {row['intervals']} | {row['iterations']} | {row['solve_time']:.1f} "
+                f"| {current[0]:.4f} | {change[0]} | {current[1]:.4f} | {change[1]} | {row['knee_takeoff_deg']:.1f} "
+                f"| {row['status']} |")
     return rows

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from iid_pin.bench import run_benchmark
+from iid_pin.bench import mesh_convergence, run_benchmark
 from iid_pin.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,3 +23,13 @@ def test_bench_rows_per_size_with_overrides():
 def test_bench_bad_override_exits_2(capsys):
     assert main(["bench", SVJ, "--intervals", "4", "--set", "forces.muscles.activatio=bound"]) == 2
     assert "did you mean 'activation'" in capsys.readouterr().err
+
+
+def test_mesh_convergence_changes_are_against_the_previous_mesh():
+    lines = []
+    rows = mesh_convergence([SVJ], 4, ["trapezoidal"], factors=(1, 2), overrides=["forces.muscles.activation=bound"],
+                            out=lines.append)
+    assert [r["intervals"] for r in rows] == [4, 8] and len(lines) == 4
+    change = 100 * (rows[1]["jump_height"] / rows[0]["jump_height"] - 1)
+    assert f"| {change:+.1f} |" in lines[3] and f"| {rows[1]['knee_takeoff_deg']:.1f} |" in lines[3]
+    assert -90 < rows[1]["knee_takeoff_deg"] < 0
