@@ -28,6 +28,8 @@ def _print_summary(result, out_path, out=None) -> None:
         from iid_pin.solvers.outer import print_outer
 
         print_outer(result, out)
+    scheme = f" ({result.midpoint_acceleration} midpoint accelerations)" if result.midpoint_acceleration else ""
+    print(f"transcription         {result.transcription}, {result.n_intervals} intervals{scheme}", file=out)
     print(f"iterations            {result.iterations}", file=out)
     print(f"wall time             {result.wall_time:.2f} s", file=out)
     print(f"written               {out_path}", file=out)

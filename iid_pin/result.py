@@ -45,7 +45,8 @@ class Result:
       objective; objective_terms {name: weighted value}, summing to objective.
       summary {name: value} with summary_units {name: unit} for the same keys (use "1" if dimensionless).
       constraint_violations {constraint name: worst violation} (in the constraint's own units).
-      solver ("ipopt", "complex", ...), status, converged, iterations, wall_time s, transcription, n_intervals.
+      solver ("ipopt", "complex", ...), status, converged, iterations, wall_time s, transcription, n_intervals;
+      midpoint_acceleration: Hermite–Simpson's midpoint scheme as solved ("free" or "linear"; "" otherwise).
 
     Problem-declared outputs, parameters and reports (keys become HDF5 names: no "/")
       outputs {name: array} whose first axis is the node axis (N, ...), e.g. pedal_force_left (N, 3);
@@ -104,6 +105,7 @@ class Result:
     iterations: int = 0
     wall_time: float = math.nan
     transcription: str = ""
+    midpoint_acceleration: str = ""   # Hermite–Simpson: "free" or "linear" as solved; else ""
     n_intervals: int | None = None
     problem_text: str = ""
     problem_path: str = ""
@@ -151,7 +153,7 @@ class Result:
             put(self, name, {k: "" for k in keys} | given)
         put(self, "reports", [str(s) for s in self.reports])
         put(self, "case", {str(k): str(v) for k, v in self.case.items()})
-        for name in ("solver", "status", "transcription", "problem_text", "problem_path",
+        for name in ("solver", "status", "transcription", "midpoint_acceleration", "problem_text", "problem_path",
                      "model_path", "model_sha256", "notes"):
             put(self, name, str(getattr(self, name)))
         put(self, "objective", float(self.objective))

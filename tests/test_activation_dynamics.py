@@ -226,3 +226,14 @@ def test_auto_midpoint_accelerations_follow_the_force_model(activation, scheme, 
     built = build_problem(load_problem(ROOT / "problems" / "svj.toml", intervals=4, overrides=overrides))
     a = next(p for p in built.nlp["x"].primitives() if p.name() == "a")
     assert a.shape[1] == {"free": 2 * 4 + 1, "linear": 4 + 1}[scheme]
+
+
+def test_the_midpoint_scheme_as_solved_is_in_the_result_file(tmp_path, capsys):
+    """What "auto" chose is written to /solver/midpoint_acceleration and printed."""
+    from iid_pin.io.hdf5 import read_result
+
+    out = tmp_path / "svj.h5"
+    assert main(["solve", str(ROOT / "problems" / "svj.toml"), "-o", str(out), "--intervals", "6",
+                 "--set", 'forces.muscles.activation="bound"']) == 0
+    assert read_result(out).midpoint_acceleration == "linear"
+    assert "hermite_simpson, 6 intervals (linear midpoint accelerations)" in capsys.readouterr().out

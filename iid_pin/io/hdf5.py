@@ -64,6 +64,8 @@ def _write_all(f: h5py.File, r: Result) -> None:
     _scalar(g, "wall_time", r.wall_time, "s", "wall-clock time of the solve")
     _string(g, "transcription", r.transcription, "transcription (collocation scheme or parameterization)")
     _scalar(g, "n_intervals", np.int64(r.n_intervals), "1", "number of time intervals of the transcription")
+    _string(g, "midpoint_acceleration", r.midpoint_acceleration,
+            "Hermite-Simpson midpoint accelerations as solved: free (own dynamics) or linear (mean of the nodes)")
     _scalar_dict(_group(g, "constraint_violations"), r.constraint_violations, {},
                  "worst violation of this named constraint, in the constraint's own units")
 
@@ -355,6 +357,7 @@ def _read_all(f: h5py.File, name: str, minor: int) -> Result:
         iterations=int(get("/solver/iterations")[()]),
         wall_time=number("/solver/wall_time"),
         transcription=string("/solver/transcription"),
+        midpoint_acceleration=string("/solver/midpoint_acceleration") if "/solver/midpoint_acceleration" in f else "",
         n_intervals=int(get("/solver/n_intervals")[()]),
         problem_text=string("/problem/text"),
         problem_path=string("/problem/path"),

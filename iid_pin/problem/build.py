@@ -77,6 +77,7 @@ class BuiltProblem:
     tau: np.ndarray
     body_weight: float
     standing_com: np.ndarray
+    midpoint_acceleration: str = ""     # Hermite–Simpson's midpoint scheme as built ("free"/"linear"), else ""
     last_x: np.ndarray | None = None     # the decision vector of the last solve of this build, if any
 
     def guess_at(self, x: np.ndarray) -> Guess:
@@ -577,4 +578,5 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         nlp={"x": x, "f": objective, "g": g_expr}, nlp_options=derivatives, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg,
         ubg=ubg, g_labels=g_labels, extract=extract, objective_terms=terms_fn, term_names=term_names,
         joint_names=names, output_meta=dict(pm.outputs), parameter_index=parameter_index,
-        goal_variable_index=goal_index, tau=traj.tau, body_weight=body_weight, standing_com=standing_com)
+        goal_variable_index=goal_index, tau=traj.tau, body_weight=body_weight, standing_com=standing_com,
+        midpoint_acceleration=midpoints if spec.method == "hermite_simpson" else "")

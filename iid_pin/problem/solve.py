@@ -116,6 +116,7 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
         constraint_violations=worst_violations(built, outcome.g),
         solver="ipopt", status=outcome.status, converged=outcome.success, iterations=outcome.iterations,
         wall_time=outcome.wall_time, transcription=spec.method, n_intervals=spec.intervals,
+        midpoint_acceleration=built.midpoint_acceleration,
         problem_text=spec.text, problem_path=str(spec.path), model_path=str(spec.urdf),
         model_sha256=file_sha256(spec.urdf), subject=spec.subject, gravity=gravity,
     )
