@@ -25,6 +25,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--fit-wraps", action="store_true",
                         help="replace each wrap object by a via point fitted to OpenSim's own lengths and moment arms "
                              "(needs opensim); without it wrap objects are ignored (straight segments)")
+    parser.add_argument("--coupled-translations", choices=("pin", "joints"), default="pin",
+                        help="a CustomJoint's translations that are functions of its rotation (the knee's splines): "
+                             "pin (default) replaces them by the best-fit fixed centre; joints keeps them as prismatic "
+                             "joints tied to the rotation's coordinate by polynomial couplers (<couplers>, held in a "
+                             "problem by the coordinate_coupler element)")
     parser.add_argument("--no-check", action="store_true",
                         help="do not compare lengths and moment arms with OpenSim (even where it is installed)")
     return parser
@@ -39,7 +44,8 @@ def run(args, out=None) -> int:
     source = Path(args.model)
     if not source.is_file():
         raise UserError("OpenSim model file not found", file=str(source))
-    imported = import_osim(source, skip_unknown=args.skip_unknown, fit_wraps=args.fit_wraps)
+    imported = import_osim(source, skip_unknown=args.skip_unknown, fit_wraps=args.fit_wraps,
+                           coupled_translations=getattr(args, "coupled_translations", "pin"))
     target = Path(args.output) if args.output else Path("urdf") / f"{source.stem}.urdf"
     if target.parent and not target.parent.exists():
         target.parent.mkdir(parents=True, exist_ok=True)

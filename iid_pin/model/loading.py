@@ -12,6 +12,7 @@ import pinocchio as pin
 
 from iid_pin.errors import UserError
 from iid_pin.model.anthropometry import ScaleFactors, scale_factors
+from iid_pin.model.couplers import load_couplers
 from iid_pin.model.muscles import Muscle, PathPoint, load_muscles
 
 
@@ -25,6 +26,7 @@ class HumanModel:
     urdf_sha256: str
     subject: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)  # {"height": m, "mass": kg} of the URDF as written
+    couplers: tuple = ()  # iid_pin.model.couplers.Coupler of the URDF's <couplers>
 
     def joint_names(self) -> list[str]:
         """Names of the joints (each 1 DOF here), in velocity-vector order."""
@@ -114,6 +116,7 @@ def load_human(urdf_path: str | Path, subject_height: float | None = None,
     except (ValueError, RuntimeError) as exc:
         raise UserError(f"Pinocchio cannot read this URDF: {exc}", file=path) from exc
     muscles = tuple(load_muscles(path, model))
+    couplers = load_couplers(root, path, list(model.names)[1:])
     reference = _reference(root, path)
     subject = {}
     if subject_height is not None or subject_mass is not None:
@@ -123,9 +126,14 @@ def load_human(urdf_path: str | Path, subject_height: float | None = None,
         factors = scale_factors(reference["height"], reference["mass"], subject_height, subject_mass, source=path)
         model = scale_pin_model(model, factors)
         muscles = tuple(scale_muscle(m, factors) for m in muscles)
+        couplers = tuple(c.scaled(factors.length) if _prismatic(model, c.joint) else c for c in couplers)
         subject = {"height": float(reference["height"] * factors.length), "mass": float(reference["mass"] * factors.mass)}
     return HumanModel(pin_model=model, muscles=muscles, urdf_path=path, urdf_sha256=hashlib.sha256(raw).hexdigest(),
-                      subject=subject, reference=reference)
+                      subject=subject, reference=reference, couplers=couplers)
+
+
+def _prismatic(model: pin.Model, joint: str) -> bool:
+    return model.joints[model.getJointId(joint)].shortname().startswith("JointModelP")
 
 
 def link_pose_numeric(model: pin.Model, data: pin.Data, q: np.ndarray):

@@ -3,8 +3,8 @@
 Per muscle, over the grid of the coordinates it crosses (iid_pin.model.osim_paths.muscle_sampling: each
 coordinate over its range, the others at their default): RMS and max length error, and per coordinate the
 RMS moment-arm error next to OpenSim's RMS moment arm. Moment arms on both sides are r = -dL/dq by central
-differences of the lengths (dependent coordinates following their coupler), so the two are computed the
-same way. OpenSim runs in a subprocess (iid_pin.model.osim_oracle).
+differences of the lengths (dependent coordinates following their coupler, and on our side the URDF's
+coupled joints following theirs: the total derivative), so the two are computed the same way. OpenSim runs in a subprocess (iid_pin.model.osim_oracle).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from iid_pin.errors import UserError
+from iid_pin.model.couplers import complete_posture
 from iid_pin.model.opensim import OsimModel, parse_osim
 from iid_pin.model.osim_joints import dependent_coordinates
 from iid_pin.model.osim_kinematics import complete_values
@@ -98,7 +99,7 @@ def compare_with_opensim(osim_path: str | Path, urdf_path: str | Path, timeout: 
     samplings = {m.name: muscle_sampling(model, model.muscles[m.name], dependent) for m in muscles}
     theirs, version = sampled_opensim_lengths(model, samplings, timeout)
     postures, rows = union_postures(samplings)
-    poses = urdf_link_poses(human.pin_model, postures)
+    poses = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
     errors = []
     for m in muscles:
         s, r = samplings[m.name], rows[m.name]

@@ -18,11 +18,12 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from iid_pin.errors import UserError
+from iid_pin.model.couplers import complete_posture, coupler_lines
 from iid_pin.model.muscles import OPTIONAL, Muscle
 from iid_pin.model.opensim import OsimModel, OsimMuscle, parse_osim
 from iid_pin.model.opensim_map import MappedActuator, MappedBody, MappedCoordinate, MappedMuscle, OpenSimMap, opensim_map_lines
-from iid_pin.model.osim_joints import (C, SUPPORTED, coupled_attachment, dependent_coordinates, is_coupled,
-                                       joint_elements, to_ours, urdf_chain)
+from iid_pin.model.osim_joints import (C, COUPLED_MODES, SUPPORTED, coupled_attachment, coupled_range,
+                                       dependent_coordinates, is_coupled, joint_elements, to_ours, urdf_chain)
 from iid_pin.model.osim_paths import (ExactPaths, approximate_path, muscle_sampling, rule_path, urdf_link_poses,
                                      wrap_vias)
 from iid_pin.model.urdf_tree import TreeJoint, TreeLink, comment, number, numbers, tree_lines
@@ -75,6 +76,7 @@ class ImportedModel:
     approximations: tuple
     left_out: tuple
     opensim: OpenSimMap
+    couplers: tuple = ()     # iid_pin.model.couplers.Coupler: coupled translations kept as joints
 
     @property
     def dofs(self) -> list:
@@ -121,8 +123,8 @@ def muscle_parameters(om: OsimMuscle, path: str) -> dict:
     return out
 
 
-def _tree(model: OsimModel, dependent: dict) -> tuple[list, list, list, set]:
-    """(links, joints, approximations, bodies without a joint of their own) of the model's tree."""
+def _tree(model: OsimModel, dependent: dict, coupled_translations: str = "pin") -> tuple[list, list, list, set, list]:
+    """(links, joints, approximations, bodies without a joint of their own, couplers) of the model's tree."""
     for j in model.joints.values():
         if j.type not in SUPPORTED:
             raise UserError(f"joint type {j.type} is not supported ({', '.join(SUPPORTED)})", file=model.path,
@@ -132,12 +134,19 @@ def _tree(model: OsimModel, dependent: dict) -> tuple[list, list, list, set]:
     links = [TreeLink("ground", note=f"OpenSim ground of {os.path.basename(model.path)}, turned so that z is up")]
     for b in model.bodies.values():
         links.append(TreeLink(b.name, b.mass, C @ b.com, C @ b.inertia @ C.T, note=f"OpenSim body {b.name}"))
-    joints, approximations = [], []
+    joints, approximations, couplers = [], [], []
     coupled = {j.child for j in model.joints.values() if is_coupled(j, dependent)}
     for j in model.joints.values():
         if j.child in coupled:
             continue
-        elements, notes = joint_elements(j, ranges)
+        elements, notes, new_couplers = joint_elements(j, ranges, coupled_translations)
+        for c in new_couplers:
+            if c.joint in used:
+                raise UserError(f"the coupled translation's joint name {c.joint} is taken", file=model.path,
+                                key=f"joint {j.name}")
+            used.add(c.joint)
+            ranges[c.joint] = coupled_range(c, *ranges[c.coordinate])
+        couplers += new_couplers
         new_links, new_joints = urdf_chain(j, elements, ranges, used)
         links += new_links
         joints += new_joints
@@ -149,15 +158,17 @@ def _tree(model: OsimModel, dependent: dict) -> tuple[list, list, list, set]:
         host, x_hb, note = coupled_attachment(model, j, points, dependent, coupled - {j.child})
         joints.append(TreeJoint(j.name, "fixed", host, j.child, to_ours(x_hb), note=note))
         approximations.append((f"body {j.child}", note))
-    return links, joints, approximations, coupled
+    return links, joints, approximations, coupled, couplers
 
 
 def _opensim_map(model: OsimModel, joints: list, muscles: list, dependent: dict) -> OpenSimMap:
-    """Every body on its own link (origin at the link's), every URDF joint = its coordinate; dependent
-    coordinates of linear couplers as scale * q + offset of their independent coordinate."""
+    """Every body on its own link (origin at the link's), every URDF joint of an OpenSim coordinate = it (coupled
+    translations have none: OpenSim computes them); dependent coordinates of linear couplers as scale * q +
+    offset of their independent coordinate."""
     coordinate_path = {c.name: j.coordinate_path(c.name) for j in model.joints.values() for c in j.coordinates}
     dofs = {j.name for j in joints if j.kind != "fixed"}
-    coords = [MappedCoordinate(j.name, coordinate_path[j.name]) for j in joints if j.kind != "fixed"]
+    coords = [MappedCoordinate(j.name, coordinate_path[j.name]) for j in joints
+              if j.kind != "fixed" and j.name in coordinate_path]
     for cpl in model.couplers.values():
         f = cpl.function
         if f.kind == "linear" and cpl.independent[0] in dofs:
@@ -184,16 +195,21 @@ def _opensim_targets(model: OsimModel, muscles: list, dependent: dict) -> dict:
 
 
 def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = False, only=None,
-                rules: dict | None = None) -> ImportedModel:
+                rules: dict | None = None, coupled_translations: str = "pin") -> ImportedModel:
     """Read ``path`` and convert it (see the module docstring). A muscle of another class than
     MUSCLE_PROPERTIES' is a UserError naming it, or, with ``skip_unknown``, left out and listed. ``fit_wraps``:
     replace each wrap object by a via point fitted to OpenSim's own lengths (needs ``opensim``), else ignore
     wrap objects (straight segments). ``only``: the names of the muscles to import (default all); ``rules``:
-    {muscle: {point: rule}} explicit path rules (iid_pin.model.osim_paths.rule_path) instead of the fits."""
+    {muscle: {point: rule}} explicit path rules (iid_pin.model.osim_paths.rule_path) instead of the fits.
+    ``coupled_translations``: "pin" (a CustomJoint's translations that follow its rotation replaced by the
+    best-fit pin) or "joints" (kept as prismatic joints with couplers, iid_pin.model.osim_joints)."""
+    if coupled_translations not in COUPLED_MODES:
+        raise UserError(f"coupled translations {coupled_translations!r}: choose {' or '.join(COUPLED_MODES)}",
+                        key="--coupled-translations")
     model = parse_osim(path)
     rules = rules or {}
     dependent = dependent_coordinates(model)
-    links, joints, approximations, coupled = _tree(model, dependent)
+    links, joints, approximations, coupled, couplers = _tree(model, dependent, coupled_translations)
     left_out = []
     g = model.gravity
     if np.linalg.norm(g) > 0 and not np.allclose(g / np.linalg.norm(g), (0.0, -1.0, 0.0)):
@@ -220,7 +236,7 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
     def link_poses(postures: list) -> dict:
         key = tuple(tuple(sorted(p.items())) for p in postures)
         if key not in cache:
-            cache[key] = urdf_link_poses(pin_model, postures)
+            cache[key] = urdf_link_poses(pin_model, [complete_posture(p, couplers) for p in postures])
         return cache[key]
 
     exact = ExactPaths(model)
@@ -251,7 +267,7 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
     for kind in sorted({m.type for m in supported} & set(NOT_KEPT)):
         approximations.append((kind, NOT_KEPT[kind]))
     return ImportedModel(model.name, str(path), tuple(links), tuple(joints), tuple(muscles), tuple(approximations),
-                         tuple(left_out), _opensim_map(model, joints, muscles, dependent))
+                         tuple(left_out), _opensim_map(model, joints, muscles, dependent), tuple(couplers))
 
 
 def _rule_text(rule) -> str:
@@ -293,6 +309,9 @@ def urdf_text(imported: ImportedModel, urdf_path: str | Path | None = None) -> s
     for m in imported.muscles:
         out += _muscle_lines(m)
     out.append("  </muscles>")
+    if imported.couplers:
+        out.append(f"  {comment('Coupled joints (iid_pin extension): joint = polynomial of coordinate, powers 0, 1, ...')}")
+        out += coupler_lines(imported.couplers)
     out.append(f"  {comment('Where joints, links and muscles are in the source OpenSim model (read by iid-pin export).')}")
     out += opensim_map_lines(osim)
     out += ["</robot>", ""]

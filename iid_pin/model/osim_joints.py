@@ -12,7 +12,11 @@ The world is OpenSim's ground turned the same way, so gravity is along -z.
   functions of the rotation's coordinate (the knee's splines) are approximated by the pin joint with the
   best-fit fixed centre: X_FM(q) = T(t(q)) R(q) becomes T(p) R(q) T(s), p and s minimizing
   sum |t(q) - p - R(q) s|^2 over the coordinate's range (linear least squares). The rotation is exact, so
-  every point of the child body is displaced by the same error t(q) - p - R(q) s, reported.
+  every point of the child body is displaced by the same error t(q) - p - R(q) s, reported. With
+  ``coupled_translations="joints"`` they are kept instead: one prismatic joint per such translation axis
+  (named ``<joint>_<translationK>``, before the rotations, as OpenSim applies them) whose value follows the
+  rotation's coordinate through a polynomial fitted to OpenSim's function within FIT_TOLERANCE
+  (iid_pin.model.couplers; held in a problem by the ``coordinate_coupler`` element).
 - A joint moved only by dependent coordinates of CoordinateCouplerConstraints (the patella) is not a
   degree of freedom here: :func:`coupled_attachment` fixes its body to the body relative to which it moves
   least over the independent coordinate's range.
@@ -23,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from iid_pin.errors import UserError
+from iid_pin.model.couplers import Coupler, fit_polynomial
 from iid_pin.model.opensim import OsimFunction, OsimJoint, OsimModel, evaluate
 from iid_pin.model.osim_kinematics import (axis_function, body_poses, child_frame, inverse, joint_chain, joint_motion,
                                            joint_of_body, parent_frame, rotation_about, transform)
@@ -32,6 +37,8 @@ C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 SUPPORTED = ("PinJoint", "WeldJoint", "PlanarJoint", "CustomJoint")
 FIT_SAMPLES = 201      # coordinate values over the range for the pin-centre fit
 COUPLED_SAMPLES = 41   # independent-coordinate values over the range for choosing a coupled body's host
+FIT_TOLERANCE = 1e-7   # m: max error of a coupled translation's polynomial over its coordinate's range
+COUPLED_MODES = ("pin", "joints")
 
 
 def to_ours(x: np.ndarray) -> np.ndarray:
@@ -71,8 +78,9 @@ def _single_coordinate(joint: OsimJoint, ta) -> str:
     return ta.coordinates[0]
 
 
-def _custom_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
-    """Elements (see joint_elements) of a CustomJoint's X_FM and the notes on what was approximated."""
+def _custom_elements(joint: OsimJoint, ranges: dict, coupled_translations: str = "pin") -> tuple[list, list, list]:
+    """Elements (see joint_elements) of a CustomJoint's X_FM, the notes on what was approximated and the
+    couplers of coupled translations kept as joints."""
     where = f"joint {joint.name}"
     axes = {ta.name: ta for ta in joint.transform}
     rotations, driven = [], {}
@@ -117,7 +125,7 @@ def _custom_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
         fixed_t = fixed_t + unit[1] * u
         prismatic.append(("prismatic", unit[0] * u, c))
     if not coupled:
-        return [("static", transform(None, fixed_t))] + prismatic + rotations, []
+        return [("static", transform(None, fixed_t))] + prismatic + rotations, [], []
     c_star = {item[4] for item in coupled}
     rotating = {c for c, n in driven.items() if n.startswith("rotation")}
     if len(c_star) != 1 or len(rotating) != 1:
@@ -135,6 +143,9 @@ def _custom_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
         return sum(evaluate(f, q) * u for _, _, f, u, _ in coupled)
 
     lo, hi = ranges[c]
+    if coupled_translations == "joints":
+        kept, notes, couplers = coupled_joints(joint, coupled, lo, hi)
+        return [("static", transform(None, fixed_t))] + prismatic + kept + rotations, notes, couplers
     p, s, rms, worst = fit_pin_centre(rotation_at, translation_at, lo, hi)
     qs = np.linspace(lo, hi, FIT_SAMPLES)
     h = 1e-6
@@ -149,7 +160,32 @@ def _custom_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
             f"by {1000 * np.sqrt(np.mean(slip**2)):.2f} mm RMS, {1000 * slip.max():.2f} mm max, a bound on the "
             "moment-arm error this adds to the muscles crossing the joint")
     elements = [("static", transform(None, fixed_t + p))] + prismatic + rotations + [("static", transform(None, s))]
-    return elements, [note]
+    return elements, [note], []
+
+
+def coupled_joints(joint: OsimJoint, coupled: list, lower: float, upper: float) -> tuple[list, list, list]:
+    """(prismatic elements, notes, couplers) of translations that are functions of a rotation's coordinate:
+    each a joint whose value is a polynomial of the coordinate fitted to OpenSim's function (linear
+    extension past a spline's knots included, as OpenSim evaluates it) over [lower, upper]."""
+    elements, notes, couplers = [], [], []
+    qs = np.linspace(lower, upper, FIT_SAMPLES)
+    for name, _, f, u, c in coupled:
+        values = np.array([evaluate(f, q) for q in qs])
+        coefficients, degree, error = fit_polynomial(qs, values, FIT_TOLERANCE)
+        dof = f"{joint.name}_{name}"
+        note = (f"{name} of {joint.name} ({f.tag or f.kind} of {c}) kept as prismatic joint {dof} = f({c}), f the "
+                f"degree-{degree} polynomial fitted over {c} in [{lower:.4g}, {upper:.4g}]: {1e3 * error:.2g} mm max error")
+        elements.append(("prismatic", u, dof))
+        notes.append(note)
+        couplers.append(Coupler(dof, c, coefficients, note))
+    return elements, notes, couplers
+
+
+def coupled_range(coupler: Coupler, lower: float, upper: float) -> tuple[float, float]:
+    """Limits of a coupled joint: f's range over [lower, upper] widened by 10 % of its span and 1 mm."""
+    values = coupler.value(np.linspace(lower, upper, FIT_SAMPLES))
+    margin = 0.1 * float(values.max() - values.min()) + 1e-3
+    return float(values.min()) - margin, float(values.max()) + margin
 
 
 def fit_pin_centre(rotation_at, translation_at, lower: float, upper: float, n: int = FIT_SAMPLES):
@@ -162,18 +198,19 @@ def fit_pin_centre(rotation_at, translation_at, lower: float, upper: float, n: i
     return x[:3], x[3:], float(np.sqrt(np.mean(err**2))), float(err.max())
 
 
-def joint_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
+def joint_elements(joint: OsimJoint, ranges: dict, coupled_translations: str = "pin") -> tuple[list, list, list]:
     """X_PB(q) of a joint as a product of elements ("static", 4x4) | ("revolute" | "prismatic", axis, coordinate)
-    in OpenSim frames, and notes on what was approximated. Locked coordinates are fixed at their default
-    value (a joint with all its coordinates locked is a fixed transform, exactly)."""
+    in OpenSim frames, notes on what was approximated and the couplers of coupled translations kept as
+    joints (``coupled_translations`` "joints"; "pin": the best-fit pin). Locked coordinates are fixed at
+    their default value (a joint with all its coordinates locked is a fixed transform, exactly)."""
     where = f"joint {joint.name}"
     names = [c.name for c in joint.coordinates]
     locked = {c.name: c.default_value for c in joint.coordinates if c.locked}
     if joint.type in SUPPORTED and locked and len(locked) == len(names):
         x = parent_frame(joint) @ joint_motion(joint, locked) @ inverse(child_frame(joint))
-        return [("static", x)], [f"coordinates {', '.join(names)} locked: fixed at their default values"]
+        return [("static", x)], [f"coordinates {', '.join(names)} locked: fixed at their default values"], []
     z, x, y = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-    notes = []
+    notes, couplers = [], []
     if joint.type == "WeldJoint":
         moving = []
     elif joint.type == "PinJoint":
@@ -181,7 +218,8 @@ def joint_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
     elif joint.type == "PlanarJoint":
         moving = [("prismatic", x, names[1]), ("prismatic", y, names[2]), ("revolute", z, names[0])]
     elif joint.type == "CustomJoint":
-        moving, notes = _custom_elements(joint, ranges)
+        # a locked coordinate's coupled translations are fixed like it (the pin's transform, exact there)
+        moving, notes, couplers = _custom_elements(joint, ranges, "pin" if locked else coupled_translations)
     else:
         raise UserError(f"joint type {joint.type} is not supported ({', '.join(SUPPORTED)})", key=where)
     for k, element in enumerate(moving):
@@ -190,7 +228,7 @@ def joint_elements(joint: OsimJoint, ranges: dict) -> tuple[list, list]:
             q = locked[c]
             moving[k] = ("static", transform(rotation_about(axis, q)) if kind == "revolute" else transform(None, q * axis))
             notes.append(f"coordinate {c} locked: fixed at its default value {q:.6g}")
-    return [("static", parent_frame(joint))] + moving + [("static", inverse(child_frame(joint)))], notes
+    return [("static", parent_frame(joint))] + moving + [("static", inverse(child_frame(joint)))], notes, couplers
 
 
 def urdf_chain(joint: OsimJoint, elements: list, ranges: dict, used: set) -> tuple[list, list]:
