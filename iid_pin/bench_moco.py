@@ -22,9 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
 OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
-VARIANTS = {   # name -> (problem file, Moco's activation dynamics)
-    "activation dynamics": ("problems/squat_to_stand.toml", True),
-    "activations as controls": ("problems/squat_to_stand_activations.toml", False),
+VARIANTS = {   # name -> (problem file, Moco's activation dynamics, tag of our files)
+    "activation dynamics": ("problems/squat_to_stand.toml", True, "dynamics"),
+    "activations as controls": ("problems/squat_to_stand_activations.toml", False, "activations"),
+    # ours with the knee translating as OpenSim's (urdf/squat_to_stand_knee.urdf); Moco's the same solve as above
+    "activation dynamics, moving knee": ("problems/squat_to_stand_knee.toml", True, "knee"),
 }
 
 
@@ -109,14 +111,14 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     """Moco's row (if any), iid_pin's, and with ``on_our_model`` Moco's on the .osim made like ours, of one
     variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solves from a previous run in ``workdir``,
     their JSON; a solve not found there is left out); "skip" (iid_pin's row only)."""
-    problem, dynamics = VARIANTS[variant]
+    problem, dynamics, ours_tag = VARIANTS[variant]
     tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
     base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
-    row, stem = ours(problem, mesh, workdir, f"iid_pin_{tag}")
+    row, stem = ours(problem, mesh, workdir, f"iid_pin_{ours_tag}_{mesh}")
     row.variant = variant
     out(f"iid_pin {variant}, N = {mesh}: {row.objective:.6f}, {row.iterations} iterations, {row.wall_time:.2f} s")
     evaluated = moco({**base, "task": "evaluate", "states": f"{stem}_states.sto", "controls": f"{stem}_controls.sto"},
-                     workdir, f"moco_evaluates_iid_pin_{tag}", timeout)
+                     workdir, f"moco_evaluates_iid_pin_{ours_tag}_{mesh}", timeout)
     row.moco_objective = evaluated["objective"]
     out(f"  Moco's goal on it: {row.moco_objective:.6f}")
     if moco_solve == "skip":

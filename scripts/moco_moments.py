@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Muscle joint moments along a Moco squat-to-stand solution, ours against OpenSim's, to see where the two
-models differ: `python scripts/moco_moments.py MOCO_SOLUTION.sto [--every 10]`.
+models differ: `python scripts/moco_moments.py MOCO_SOLUTION.sto [--every 10] [--urdf URDF]`.
 
 At each state of the solution (coordinates, speeds, activations) prints Σ F_i r_i per coordinate from our
 model (urdf/squat_to_stand.urdf with problems/squat_to_stand.toml's muscles), from OpenSim on the original
@@ -32,17 +32,20 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("solution", help="a Moco solution .sto of the squat-to-stand (either variant)")
     parser.add_argument("--every", type=int, default=10, help="print every n-th state (default 10)")
+    parser.add_argument("--urdf", default=str(URDF), help="our model (default urdf/squat_to_stand.urdf; "
+                        "urdf/squat_to_stand_knee.urdf: the knee translating as OpenSim's)")
     args = parser.parse_args()
+    urdf = Path(args.urdf)
     try:
         problem = ROOT / "problems" / "squat_to_stand.toml"
         element = Muscles.build("muscles", load_problem(problem).elements[0].settings,
-                                SimpleNamespace(muscles=load_muscles(URDF), problem_file=str(problem)), "forces.muscles")
+                                SimpleNamespace(muscles=load_muscles(urdf), problem_file=str(problem)), "forces.muscles")
         names = [m.name for m in element.muscles]
         times, states = states_from_solution(args.solution, COORDINATES, names, COUPLED)
-        _, ours = our_moments(element, URDF, states, list(COORDINATES))
+        _, ours = our_moments(element, urdf, states, list(COORDINATES))
         original = opensim_moments(opensim_muscles(OSIM, states), names)
         with tempfile.TemporaryDirectory() as tmp:
-            paths = write_osim_with_our_paths(OSIM, URDF, Path(tmp) / "our_paths.osim", {"patella_r": "tibia_r"})
+            paths = write_osim_with_our_paths(OSIM, urdf, Path(tmp) / "our_paths.osim", {"patella_r": "tibia_r"})
             with_ours = opensim_moments(opensim_muscles(paths, states), names)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)

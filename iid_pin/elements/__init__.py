@@ -1,5 +1,6 @@
 """Force elements, looked up by the ``element`` name of a ``[forces.NAME]`` table in a problem file."""
 
+from iid_pin.elements.coordinate_coupler import CoordinateCoupler
 from iid_pin.elements.external_load import ExternalLoad
 from iid_pin.elements.foot_contact import FootContact
 from iid_pin.elements.loop_closure import LoopClosure
@@ -15,4 +16,5 @@ ELEMENTS = {
     "loop_closure": LoopClosure,
     "point_contact": PointContact,
     "external_load": ExternalLoad,
+    "coordinate_coupler": CoordinateCoupler,
 }

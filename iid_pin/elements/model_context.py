@@ -20,6 +20,7 @@ class ModelContext:
     gravity: float               # m/s², magnitude
     q_reference: np.ndarray      # the posture of fixed coordinates (others 0): support geometry is read here
     problem_file: Path
+    couplers: tuple = ()         # the URDF's couplers (iid_pin.model.couplers.Coupler)
 
     def joint_index(self, name, key: str) -> int:
         """Index of a coordinate, or a UserError naming the problem-file key."""

@@ -28,8 +28,8 @@ def opensim_muscles(osim_path, states: list, timeout: float = 600.0) -> dict:
 
 def our_moments(element, urdf_path, states: list, coordinates: list) -> tuple[np.ndarray, np.ndarray]:
     """(forces (state, muscle) in the element's muscle order, moments (state, coordinate)) of our model:
-    lengths from the URDF paths, moment arms r = -dL/dq by central differences, forces by
-    ``element.rigid_force``."""
+    lengths from the URDF paths, moment arms r = -dL/dq by central differences (the URDF's coupled joints
+    following their coordinates: the total derivative), forces by ``element.rigid_force``."""
     import pinocchio as pin
 
     from iid_pin.model.loading import link_pose_numeric, load_human
@@ -38,8 +38,12 @@ def our_moments(element, urdf_path, states: list, coordinates: list) -> tuple[np
     human = load_human(urdf_path)
     model, data = human.pin_model, human.pin_model.createData()
     joints = human.joint_names()
+    couplers = [(joints.index(c.joint), joints.index(c.coordinate), c) for c in human.couplers]
 
     def lengths(q):
+        q = q.copy()
+        for j, k, c in couplers:
+            q[j] = c.value(q[k])
         pose = link_pose_numeric(model, data, q)
         return np.array([float(path_length(m, pose)) for m in element.muscles])
 

@@ -258,12 +258,13 @@ def _releases_final(spec, elements) -> bool:
 
 def _check_midpoint_acceleration(spec: ProblemSpec, elements) -> None:
     """``midpoint_acceleration = "free"`` needs every force at a midpoint to follow from the state there: no
-    element whose forces are free at each point (``instant_forces``) and no loop (its acceleration rows hold
-    at the nodes only, for the linear midpoints)."""
+    element whose forces are free at each point (``instant_forces``) and no loop held at the acceleration level
+    (its rows hold at the nodes only, for the linear midpoints); loops at the position level hold at every
+    point with dependent coordinates, free at every point anyway."""
     if spec.midpoint_acceleration != "free":
         return
     for e in elements:
-        if getattr(e, "instant_forces", False) or e.kind == "loop":
+        if getattr(e, "instant_forces", False) or (e.kind == "loop" and getattr(e, "level", "") != "position"):
             raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
                             f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
                             file=spec.path, key="transcription.midpoint_acceleration")
@@ -387,7 +388,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     fixed_given = {**spec.fixed_joints, **{c.name: c.value for c in spec.coordinates if c.parameterization == "fixed"}}
     supports = _supports(spec, model, names, fixed_given, env_columns)
     fixed_values = np.array([fixed_given.get(n, 0.0) for n in names])
-    context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path)
+    context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path, human.couplers)
     elements = _build_elements(spec, context)
     element_bounds = {}
     for e in elements:
