@@ -1,0 +1,233 @@
+"""The knee's coupled translations kept as joints (`import-osim --coupled-translations joints`), the URDF's
+<couplers> and the coordinate_coupler element that holds them in a problem (docs/opensim.md)."""
+
+import importlib.util
+import re
+from pathlib import Path
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
+KNEE_URDF = ROOT / "urdf" / "squat_to_stand_knee.urdf"
+KNEE_PROBLEM = ROOT / "problems" / "squat_to_stand_knee.toml"
+TRANSLATIONS = ("knee_r_translation1", "knee_r_translation2")
+
+
+def _imported(tmp_path, osim=OSIM, mode="joints", name="knee.urdf"):
+    from iid_pin.model.osim_import import import_osim, urdf_text
+
+    model = import_osim(osim, coupled_translations=mode)
+    urdf = tmp_path / name
+    urdf.write_text(urdf_text(model, urdf))
+    return model, urdf
+
+
+def test_moving_knee_reproduces_the_osim_kinematics(tmp_path):
+    """Every body but the patella (fixed on the tibia) where the .osim puts it, to 1e-12 m, at random postures
+    with the translations set by the couplers; the pin's femur is millimetres off."""
+    from iid_pin.model.couplers import complete_posture
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_joints import to_ours
+    from iid_pin.model.osim_kinematics import body_poses
+    from iid_pin.model.osim_paths import urdf_link_poses
+
+    model, urdf = _imported(tmp_path)
+    assert model.dofs == [*TRANSLATIONS, "knee_angle_r", "ankle_angle_r", "hip_flexion_r"]
+    assert [c.joint for c in model.couplers] == list(TRANSLATIONS)
+    assert all(len(c.coefficients) == 2 and "max error" in c.note for c in model.couplers)   # linear: OpenSim's extension
+    assert [c.joint for c in model.opensim.coordinates if c.joint in TRANSLATIONS] == []    # OpenSim computes them
+    human = load_human(urdf)
+    assert [(c.joint, c.coordinate) for c in human.couplers] == [(c.joint, c.coordinate) for c in model.couplers]
+    for read, made in zip(human.couplers, model.couplers):          # the URDF's 12 digits
+        np.testing.assert_allclose(read.coefficients, made.coefficients, rtol=1e-11, atol=1e-18)
+    osim = parse_osim(OSIM)
+    rng = np.random.default_rng(7)
+    postures = [{"knee_angle_r": rng.uniform(-2.09, 0.0), "ankle_angle_r": rng.uniform(-0.5, 0.7),
+                 "hip_flexion_r": rng.uniform(-2.0, 0.5)} for _ in range(5)]
+    ours = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
+    _, pin_urdf = _imported(tmp_path, mode="pin", name="pin.urdf")
+    pinned = urdf_link_poses(load_human(pin_urdf).pin_model, postures)
+    off = 0.0
+    for k, posture in enumerate(postures):
+        for body, pose in body_poses(osim, posture).items():
+            if body in ("ground", "patella_r"):
+                continue
+            np.testing.assert_allclose(ours[body][k], to_ours(pose), atol=1e-12, err_msg=body)
+            off = max(off, np.linalg.norm(pinned[body][k][:3, 3] - to_ours(pose)[:3, 3]))
+    assert off > 5e-4
+
+
+def _strip_wraps(tmp_path) -> Path:
+    """The squat .osim without wrap objects on the paths (OpenSim's lengths are then its point paths')."""
+    text = re.sub(r"<PathWrapSet>.*?</PathWrapSet>", "<PathWrapSet><objects /><groups /></PathWrapSet>",
+                  OSIM.read_text(), flags=re.S)
+    path = tmp_path / "squat_no_wraps.osim"
+    path.write_text(text)
+    return path
+
+
+def test_moving_knee_path_lengths_and_moment_arms_equal_opensims(tmp_path):
+    """Without wrap objects, the muscles not on the patella have OpenSim's lengths to 1e-9 m and its moment
+    arms (the total derivative through the couplers) to 1e-7 m, where the pin knee is off by millimetres."""
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("opensim not installed (pip install opensim)")
+    from iid_pin.model.osim_check import compare_with_opensim
+
+    osim = _strip_wraps(tmp_path)
+    exact = {"bifemsh_r", "med_gas_r", "semimem_r", "glut_max2_r", "psoas_r", "soleus_r", "tib_ant_r"}
+    for mode, name in (("joints", "knee.urdf"), ("pin", "pin.urdf")):
+        _, urdf = _imported(tmp_path, osim, mode, name)
+        errors = {e.name: e for e in compare_with_opensim(osim, urdf)[0]}
+        knee = [errors[m] for m in ("bifemsh_r", "med_gas_r", "semimem_r")]
+        if mode == "joints":
+            for m in exact:
+                assert errors[m].length_max < 1e-9 and max(errors[m].moment_arm_rms) < 1e-7, errors[m]
+        else:
+            assert all(e.length_max > 5e-4 for e in knee)
+
+
+def _coupler_context(coefficients):
+    """A ModelContext of the knee URDF whose translations follow ``coefficients`` (one polynomial for both)."""
+    from iid_pin.elements.model_context import ModelContext
+    from iid_pin.model.couplers import Coupler
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.symbolic import SymbolicDynamics
+
+    human = load_human(KNEE_URDF)
+    couplers = tuple(Coupler(j, "knee_angle_r", tuple(s * c for c in coefficients)) for j, s in zip(TRANSLATIONS, (1, -0.5)))
+    return human, couplers, ModelContext(SymbolicDynamics(human.pin_model), human.joint_names(), human.muscles,
+                                         500.0, 9.81, np.zeros(human.pin_model.nq), Path("p.toml"), couplers)
+
+
+def _motion(t, names, couplers):
+    """q(t) of a smooth motion of the independent coordinates, the translations at f."""
+    base = {"knee_angle_r": -1.0 + 0.6 * np.sin(2 * t), "ankle_angle_r": 0.2 * np.cos(3 * t),
+            "hip_flexion_r": -0.8 + 0.5 * np.sin(t + 0.3)}
+    for c in couplers:
+        base[c.joint] = c.value(base[c.coordinate])
+    return np.array([base[n] for n in names])
+
+
+def test_coupler_rows_and_inverse_dynamics_are_the_1dof_lagrangians():
+    """With a cubic f: φ = 0 along f, J v = 0 and J a + γ = 0 along a motion (finite differences), and the
+    independent coordinates' inverse dynamics with the coupler's force Jᵀ λ (λ from the translations' rows)
+    equal the Euler-Lagrange equations of L(q, q̇) = T − V of the reduced model, by finite differences."""
+    import pinocchio as pin
+
+    from iid_pin.elements.coordinate_coupler import CoordinateCoupler
+
+    human, couplers, ctx = _coupler_context((0.004, 0.01, -0.006, 0.003))
+    element = CoordinateCoupler.build("knee", {"joints": [], "max": 50.0}, ctx, "forces.knee")
+    model, data = human.pin_model, human.pin_model.createData()
+    names = human.joint_names()
+    dep = [names.index(j) for j in TRANSLATIONS]
+    ind = [i for i in range(len(names)) if i not in dep]
+    h = 1e-4
+
+    def state(t):
+        q = _motion(t, names, couplers)
+        return q, (_motion(t + h, names, couplers) - _motion(t - h, names, couplers)) / (2 * h), \
+            (_motion(t + h, names, couplers) - 2 * q + _motion(t - h, names, couplers)) / h**2
+
+    def full(qi):
+        q = np.zeros(len(names))
+        q[ind] = qi
+        for c in couplers:
+            q[names.index(c.joint)] = c.value(q[names.index(c.coordinate)])
+        return q
+
+    def lagrangian(qi, vi):
+        G = np.array([(full(qi + 1e-6 * d) - full(qi - 1e-6 * d)) / 2e-6 for d in np.eye(len(ind))]).T   # dq/dq_ind
+        q = full(qi)
+        return pin.computeKineticEnergy(model, data, q, G @ vi) - pin.computePotentialEnergy(model, data, q)
+
+    def grad(f, x, e=1e-5):
+        return np.array([(f(x + e * d) - f(x - e * d)) / (2 * e) for d in np.eye(len(x))])
+
+    for t in (0.1, 0.7, 1.9):
+        q, v, a = state(t)
+        assert np.abs(np.array(element.position(q))).max() < 1e-15
+        assert np.abs(np.array(element.jacobian(q)) @ v).max() < 1e-7
+        assert np.abs(np.array(element.jacobian(q)) @ a + np.array(element.drift(q, v)).ravel()).max() < 1e-5
+        tau = pin.rnea(model, data, q, v, a)
+        J = np.array(element.jacobian(q))
+        lam = np.linalg.solve(J[:, dep].T, tau[dep])          # the translations' rows: rnea = Jᵀ λ there
+        inputs = SimpleNamespace(q=ca.DM(q), v=ca.DM(v), a=ca.DM(a))
+        contribution = element.point(inputs, {"force": ca.DM(lam / ctx.body_weight)})
+        residual = tau - np.array(contribution.generalized_force).ravel()   # the inverse-dynamics rows' τ
+        assert np.abs(residual[dep]).max() < 1e-9
+        reduced = residual[ind]
+        qi, vi, ai = q[ind], v[ind], a[ind]
+        dt = 1e-4
+        momentum = [grad(lambda x, s=s: lagrangian(qi + s * vi + 0.5 * s**2 * ai, x), vi + s * ai) for s in (-dt, dt)]
+        euler_lagrange = (momentum[1] - momentum[0]) / (2 * dt) - grad(lambda x: lagrangian(x, vi), qi)
+        np.testing.assert_allclose(reduced, euler_lagrange, rtol=1e-4, atol=1e-3)
+
+
+def test_bad_couplers_are_user_errors(tmp_path):
+    """A coupler naming an unknown joint, bad coefficients, or a coordinate_coupler on a model without
+    couplers: one message naming the file and the key."""
+    from iid_pin.elements.coordinate_coupler import CoordinateCoupler
+    from iid_pin.errors import UserError
+    from iid_pin.model.loading import load_human
+
+    text = KNEE_URDF.read_text()
+    cases = [(text.replace('joint="knee_r_translation2"', 'joint="knee_r_translation9"'),
+              "coupler knee_r_translation9", "is not a joint"),
+             (text.replace('coordinate="knee_angle_r" polynomial="-8.67', 'coordinate="knee_r_translation1" polynomial="-8.67'),
+              "coupler knee_r_translation2", "itself coupled"),
+             (re.sub(r'polynomial="[^"]*"', 'polynomial="1 x"', text, count=1), "coupler knee_r_translation1",
+              "not a list of numbers")]
+    for k, (edited, key, words) in enumerate(cases):
+        path = tmp_path / f"bad{k}.urdf"
+        path.write_text(edited)
+        with pytest.raises(UserError) as info:
+            load_human(path)
+        assert info.value.key == key and words in str(info.value) and str(path) in str(info.value.file)
+    ctx = SimpleNamespace(couplers=(), problem_file=tmp_path / "p.toml")
+    with pytest.raises(UserError) as info:
+        CoordinateCoupler.build("knee", {"joints": [], "max": 50.0}, ctx, "forces.knee")
+    assert info.value.key == "forces.knee" and "--coupled-translations joints" in str(info.value)
+
+
+def test_bundled_knee_urdf_is_a_fresh_import():
+    """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints` (points to
+    1e-9 m: fitted to OpenSim's lengths); without opensim, the links, joints and couplers."""
+    from iid_pin.model.osim_check import opensim_available
+    from iid_pin.model.osim_import import import_osim, urdf_text
+
+    fit = opensim_available()
+    fresh = urdf_text(import_osim(OSIM, fit_wraps=fit, coupled_translations="joints"), KNEE_URDF).splitlines()
+    bundled = KNEE_URDF.read_text().splitlines()
+    if not fit:
+        def cut(lines):
+            return [line for line in lines if "<point " not in line and "<muscle " not in line]
+
+        fresh, bundled = cut(fresh), cut(bundled)
+    assert len(fresh) == len(bundled)
+    for a, b in zip(fresh, bundled):
+        if "<point " in a:
+            xa, xb = (np.array(re.search(r'xyz="([^"]+)"', line).group(1).split(), dtype=float) for line in (a, b))
+            assert a.split("xyz")[0] == b.split("xyz")[0] and np.abs(xa - xb).max() < 1e-9, (a, b)
+        elif "<!--" not in a:
+            assert a == b
+
+
+def test_squat_to_stand_on_the_moving_knee_solves():
+    """N = 10: converges with the translations on f at every point and the coupler's force carrying them."""
+    from iid_pin.problem.solve import solve_problem
+    from iid_pin.problem.spec import load_problem
+
+    spec = load_problem(KNEE_PROBLEM, intervals=10, overrides=["solver.compile=false"])
+    result, _ = solve_problem(spec, out=None, warm_start=False)
+    assert result.converged
+    names = list(result.joint_names)
+    knee = result.q[:, names.index("knee_angle_r")]
+    for j, c in zip(TRANSLATIONS, (0.00313086361439, 0.00588369223989)):
+        np.testing.assert_allclose(result.q[:, names.index(j)], c * knee, atol=1e-9)
+    assert np.abs(result.outputs["knee_translations_force"]).max() > 100.0     # N: the knee's reaction along them
