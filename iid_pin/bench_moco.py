@@ -21,6 +21,7 @@ from iid_pin.errors import UserError
 ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
+KNEE_URDF = ROOT / "urdf" / "squat_to_stand_knee.urdf"
 OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
 VARIANTS = {   # name -> (problem file, Moco's activation dynamics, tag of our files)
     "activation dynamics": ("problems/squat_to_stand.toml", True, "dynamics"),
@@ -79,10 +80,13 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
                result.wall_time), workdir / name / name
 
 
-def like_ours(workdir: Path) -> Path:
-    """The .osim made like our model (our muscle paths, our knee: iid_pin/moco/our_paths.py), in ``workdir``."""
+def like_ours(workdir: Path, moving_knee: bool = False) -> Path:
+    """The .osim made like our model (our muscle paths, our pin knee: iid_pin/moco/our_paths.py), in ``workdir``;
+    ``moving_knee``: like urdf/squat_to_stand_knee.urdf (its paths, the .osim's own knee, which it keeps)."""
     from iid_pin.moco.our_paths import write_osim_with_our_paths
 
+    if moving_knee:
+        return write_osim_with_our_paths(OSIM, KNEE_URDF, workdir / "squat_like_iid_pin_knee.osim", {"patella_r": "tibia_r"})
     return write_osim_with_our_paths(OSIM, URDF, workdir / "squat_like_iid_pin.osim", {"patella_r": "tibia_r"},
                                      ("knee_r",))
 
@@ -126,8 +130,9 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     version = evaluated["version"].split("-")[0]
     rows = [_moco_row(f"Moco {version}", variant, mesh, base, workdir, f"moco_{tag}", moco_solve, timeout, out), row]
     if on_our_model:
-        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir))}, workdir,
-                              f"moco_like_iid_pin_{tag}", moco_solve, timeout, out))
+        knee = ours_tag == "knee"
+        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir, knee))}, workdir,
+                              f"moco_like_iid_pin_{'knee_' if knee else ''}{tag}", moco_solve, timeout, out))
     return [r for r in rows if r is not None]
 
 

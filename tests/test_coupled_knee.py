@@ -231,3 +231,67 @@ def test_squat_to_stand_on_the_moving_knee_solves():
     for j, c in zip(TRANSLATIONS, (0.00313086361439, 0.00588369223989)):
         np.testing.assert_allclose(result.q[:, names.index(j)], c * knee, atol=1e-9)
     assert np.abs(result.outputs["knee_translations_force"]).max() > 100.0     # N: the knee's reaction along them
+
+
+def test_osim_with_our_paths_and_its_own_knee_has_our_lengths(tmp_path):
+    """iid_pin/moco/our_paths.py with the moving knee's URDF and the .osim's own knee (no joint rewritten):
+    every muscle has our length in every posture to 1e-9 m (the .osim's exact kinematics, no opensim)."""
+    from iid_pin.model.couplers import complete_posture
+    from iid_pin.model.loading import link_pose_numeric, load_human
+    from iid_pin.model.muscles import path_length
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_kinematics import body_poses
+    from iid_pin.moco.our_paths import write_osim_with_our_paths
+
+    osim = parse_osim(write_osim_with_our_paths(OSIM, KNEE_URDF, tmp_path / "like_ours.osim", {"patella_r": "tibia_r"}))
+    human = load_human(KNEE_URDF)
+    names = human.joint_names()
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(8):
+        posture = {"hip_flexion_r": rng.uniform(-2.0, 0.5), "knee_angle_r": rng.uniform(-2.0, 0.0),
+                   "ankle_angle_r": rng.uniform(-0.5, 0.7)}
+        poses = body_poses(osim, posture)
+        full = complete_posture(posture, human.couplers)
+        q = np.array([full.get(n, 0.0) for n in names])
+        pose = link_pose_numeric(human.pin_model, human.pin_model.createData(), q)
+        for m in human.muscles:
+            points = [poses[p.body][:3, :3] @ p.location + poses[p.body][:3, 3] for p in osim.muscles[m.name].points]
+            theirs = sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:]))
+            worst = max(worst, abs(theirs - float(path_length(m, pose))))
+    assert worst < 1e-9
+
+
+def test_weighted_path_fit_trades_the_range_for_the_weighted_postures(tmp_path):
+    """``fit_weight`` moves the fitted points (vas_int's on the patella) towards the weighted deep flexion: its
+    unweighted residual grows over the range (the uniform fit is the least-squares one) while the length error
+    near knee -2 rad shrinks; a uniform weight of 1 is the default fit."""
+    from iid_pin.model.couplers import complete_posture
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.model.osim_paths import ExactPaths, fixed_path_lengths, urdf_link_poses
+
+    def deep(p, crossed):
+        return 1.0 + 100.0 * (p["knee_angle_r"] < -1.8)
+
+    fits = {name: import_osim(OSIM, only={"vas_int_r"}, coupled_translations="joints", fit_weight=w)
+            for name, w in (("uniform", None), ("one", lambda p, c: 1.0), ("deep", deep))}
+    assert fits["one"].muscles == fits["uniform"].muscles
+    assert fits["deep"].muscles[0].points != fits["uniform"].muscles[0].points
+    osim = parse_osim(OSIM)
+    postures = [{"knee_angle_r": q, "ankle_angle_r": 0.0, "hip_flexion_r": 0.0} for q in np.linspace(-2.09, 0.0, 43)]
+    exact = ExactPaths(osim).lengths(osim.muscles["vas_int_r"], postures)
+    errors = {}
+    for name in ("uniform", "deep"):
+        m = fits[name].muscles[0]
+        path = tmp_path / f"{name}.urdf"
+        path.write_text(urdf_text(fits[name], path))
+        human = load_human(path)
+        poses = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
+        ours = fixed_path_lengths([p.link for p in m.points], np.array([p.position for p in m.points]),
+                                  {link: poses[link] for link in {p.link for p in m.points}})
+        errors[name] = np.abs(ours - exact)
+    near = np.array([p["knee_angle_r"] < -1.8 for p in postures])
+    assert errors["deep"][near].max() < errors["uniform"][near].max()
+    assert np.sqrt(np.mean(errors["deep"] ** 2)) > np.sqrt(np.mean(errors["uniform"] ** 2))

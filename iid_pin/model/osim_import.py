@@ -195,14 +195,15 @@ def _opensim_targets(model: OsimModel, muscles: list, dependent: dict) -> dict:
 
 
 def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = False, only=None,
-                rules: dict | None = None, coupled_translations: str = "pin") -> ImportedModel:
+                rules: dict | None = None, coupled_translations: str = "pin", fit_weight=None) -> ImportedModel:
     """Read ``path`` and convert it (see the module docstring). A muscle of another class than
     MUSCLE_PROPERTIES' is a UserError naming it, or, with ``skip_unknown``, left out and listed. ``fit_wraps``:
     replace each wrap object by a via point fitted to OpenSim's own lengths (needs ``opensim``), else ignore
     wrap objects (straight segments). ``only``: the names of the muscles to import (default all); ``rules``:
     {muscle: {point: rule}} explicit path rules (iid_pin.model.osim_paths.rule_path) instead of the fits.
     ``coupled_translations``: "pin" (a CustomJoint's translations that follow its rotation replaced by the
-    best-fit pin) or "joints" (kept as prismatic joints with couplers, iid_pin.model.osim_joints)."""
+    best-fit pin) or "joints" (kept as prismatic joints with couplers, iid_pin.model.osim_joints).
+    ``fit_weight(posture, crossed coordinates) -> weight``: the postures' weights in the path fits (default uniform)."""
     if coupled_translations not in COUPLED_MODES:
         raise UserError(f"coupled translations {coupled_translations!r}: choose {' or '.join(COUPLED_MODES)}",
                         key="--coupled-translations")
@@ -254,7 +255,8 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
             approximations.append((f"muscle {om.name}", note))
             continue
         vias = tuple(wrap_vias(model, om, exact)) if om.name in targets else ()
-        approx = approximate_path(model, om, coupled, dependent, exact, link_poses, targets.get(om.name), vias)
+        approx = approximate_path(model, om, coupled, dependent, exact, link_poses, targets.get(om.name), vias,
+                                  fit_weight)
         note = "; ".join(approx.notes) or "exact (fixed path points only)"
         muscles.append(Muscle(name=om.name, points=approx.points, source=f"{os.path.basename(model.path)} {om.path}",
                               path_note=note, **muscle_parameters(om, model.path)))

@@ -191,15 +191,17 @@ def _closest(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def approximate_path(model: OsimModel, muscle: OsimMuscle, coupled: set, dependent: dict, exact: ExactPaths,
-                     link_poses, target: np.ndarray | None = None, vias: tuple = ()) -> PathApproximation:
+                     link_poses, target: np.ndarray | None = None, vias: tuple = (), weight=None) -> PathApproximation:
     """The fixed-point path of ``muscle`` (see the module docstring). ``coupled``: bodies without a joint of
     their own; ``link_poses(postures) -> {link: (postures, 4, 4)}`` the URDF's forward kinematics; ``target``:
     the lengths to fit at ``muscle_sampling(...).postures()`` (default: the exact OpenSim point path),
     ``vias``: wrap objects to replace by fitted via points (wrap_vias; then ``target`` should be OpenSim's
-    wrapped lengths)."""
+    wrapped lengths); ``weight(posture, crossed coordinates) -> w >= 0``: each grid posture's weight in the fit
+    (default 1; the reported RMS errors stay unweighted)."""
     from scipy.optimize import least_squares
 
     sampling = muscle_sampling(model, muscle, dependent)
+    w = np.sqrt(np.array([1.0 if weight is None else float(weight(p, sampling.coordinates)) for p in sampling.base]))
     postures = sampling.postures()
     target_l, target_r = sampling.split(exact.lengths(muscle, postures) if target is None else target)
     poses = link_poses(postures)
@@ -223,13 +225,14 @@ def approximate_path(model: OsimModel, muscle: OsimMuscle, coupled: set, depende
                 positions = start.copy()
                 positions[free] = x.reshape(len(free), 3)
                 length, r = sampling.split(fixed_path_lengths(links, positions, poses))
-                return np.concatenate([length - target_l, (r - target_r).ravel()])
+                return np.concatenate([w * (length - target_l), (w[:, None] * (r - target_r)).ravel()])
 
             x = start[free].ravel()
             if free:
                 x = least_squares(residual, x, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
             res = residual(x)
             cost = float(res @ res)
+            res = _unweighted(res, w)
             if best is None or cost < best[0] - 1e-15:
                 positions = start.copy()
                 positions[free] = x.reshape(len(free), 3)
@@ -243,6 +246,13 @@ def approximate_path(model: OsimModel, muscle: OsimMuscle, coupled: set, depende
         length_rms=float(np.sqrt(np.mean(res[:n] ** 2))),
         moment_arm_rms=float(np.sqrt(np.mean(res[n:] ** 2))) if len(res) > n else 0.0,
     )
+
+
+def _unweighted(res: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Residuals of approximate_path without the posture weights ``w`` (lengths, then moment arms per posture)."""
+    n = len(w)
+    safe = np.where(w > 0, w, 1.0)
+    return np.concatenate([res[:n] / safe, (res[n:].reshape(n, -1) / safe[:, None]).ravel()])
 
 
 def _ordered(model: OsimModel, muscle: OsimMuscle, dropped: set, vias: tuple, places: tuple) -> list:
