@@ -382,6 +382,44 @@ def test_unsupported_coupling_is_a_user_error(tmp_path):
         import_osim(_mini(tmp_path, "q1"))   # a spline translation of q1 in a joint that also rotates with q2
 
 
+def test_spline_translation_of_one_of_two_rotations_kept_as_a_coupled_joint(tmp_path):
+    """--coupled-translations joints on the synthetic joint the pin refuses (a spline translation of q1 in a
+    joint rotating with q1 and q2): a prismatic joint j1_translation1 = polynomial of q1 (degree and max error
+    in the note); every body where the .osim's kinematics put it, within that error."""
+    import re
+
+    from iid_pin.model.couplers import complete_posture
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.model.osim_joints import to_ours
+    from iid_pin.model.osim_kinematics import body_poses
+    from iid_pin.model.osim_paths import urdf_link_poses
+
+    path = _mini(tmp_path, "q1")
+    model = import_osim(path, coupled_translations="joints")
+    assert model.dofs == ["q3", "j1_translation1", "q1", "q2", "q4"]
+    (coupler,) = model.couplers
+    assert (coupler.joint, coupler.coordinate) == ("j1_translation1", "q1")
+    degree, error = re.search(r"degree-(\d+) polynomial .*: ([\d.e+-]+) mm max error", coupler.note).groups()
+    error = float(error) * 1e-3
+    assert int(degree) >= 3 and error < 1e-3
+    urdf = tmp_path / "mini.urdf"
+    urdf.write_text(urdf_text(model, urdf))
+    human = load_human(urdf)
+    rng = np.random.default_rng(2)
+    postures = [{"q1": rng.uniform(-1, 1), "q2": rng.uniform(-1, 1), "q3": rng.uniform(-0.2, 0.2), "q4": rng.uniform(0, 2)}
+                for _ in range(6)]
+    ours = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
+    worst = 0.0
+    for k, posture in enumerate(postures):
+        for body, pose in body_poses(parse_osim(path), posture).items():
+            if body != "ground":
+                np.testing.assert_allclose(ours[body][k][:3, :3], to_ours(pose)[:3, :3], atol=1e-12)
+                worst = max(worst, np.linalg.norm(ours[body][k][:3, 3] - to_ours(pose)[:3, 3]))
+    assert worst <= 1.01 * error + 1e-12
+
+
 # ------------------------------------------------------------------------------------------------
 # muscles
 # ------------------------------------------------------------------------------------------------

@@ -126,11 +126,14 @@ def _custom_elements(joint: OsimJoint, ranges: dict, coupled_translations: str =
         prismatic.append(("prismatic", unit[0] * u, c))
     if not coupled:
         return [("static", transform(None, fixed_t))] + prismatic + rotations, [], []
+    if coupled_translations == "joints":
+        kept, notes, couplers = coupled_joints(joint, coupled, ranges)
+        return [("static", transform(None, fixed_t))] + prismatic + kept + rotations, notes, couplers
     c_star = {item[4] for item in coupled}
     rotating = {c for c, n in driven.items() if n.startswith("rotation")}
     if len(c_star) != 1 or len(rotating) != 1:
         raise UserError("translations coupled to a rotation are supported only in a joint with one rotational "
-                        "coordinate", key=where)
+                        "coordinate (or with --coupled-translations joints)", key=where)
     c = c_star.pop()
 
     def rotation_at(q: float) -> np.ndarray:
@@ -143,9 +146,6 @@ def _custom_elements(joint: OsimJoint, ranges: dict, coupled_translations: str =
         return sum(evaluate(f, q) * u for _, _, f, u, _ in coupled)
 
     lo, hi = ranges[c]
-    if coupled_translations == "joints":
-        kept, notes, couplers = coupled_joints(joint, coupled, lo, hi)
-        return [("static", transform(None, fixed_t))] + prismatic + kept + rotations, notes, couplers
     p, s, rms, worst = fit_pin_centre(rotation_at, translation_at, lo, hi)
     qs = np.linspace(lo, hi, FIT_SAMPLES)
     h = 1e-6
@@ -163,13 +163,14 @@ def _custom_elements(joint: OsimJoint, ranges: dict, coupled_translations: str =
     return elements, [note], []
 
 
-def coupled_joints(joint: OsimJoint, coupled: list, lower: float, upper: float) -> tuple[list, list, list]:
+def coupled_joints(joint: OsimJoint, coupled: list, ranges: dict) -> tuple[list, list, list]:
     """(prismatic elements, notes, couplers) of translations that are functions of a rotation's coordinate:
     each a joint whose value is a polynomial of the coordinate fitted to OpenSim's function (linear
-    extension past a spline's knots included, as OpenSim evaluates it) over [lower, upper]."""
+    extension past a spline's knots included, as OpenSim evaluates it) over the coordinate's range."""
     elements, notes, couplers = [], [], []
-    qs = np.linspace(lower, upper, FIT_SAMPLES)
     for name, _, f, u, c in coupled:
+        lower, upper = ranges[c]
+        qs = np.linspace(lower, upper, FIT_SAMPLES)
         values = np.array([evaluate(f, q) for q in qs])
         coefficients, degree, error = fit_polynomial(qs, values, FIT_TOLERANCE)
         dof = f"{joint.name}_{name}"
