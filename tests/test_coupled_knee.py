@@ -295,3 +295,21 @@ def test_weighted_path_fit_trades_the_range_for_the_weighted_postures(tmp_path):
     near = np.array([p["knee_angle_r"] < -1.8 for p in postures])
     assert errors["deep"][near].max() < errors["uniform"][near].max()
     assert np.sqrt(np.mean(errors["deep"] ** 2)) > np.sqrt(np.mean(errors["uniform"] ** 2))
+
+
+@pytest.mark.parametrize("edit, key, words", [
+    (('element = "coordinate_coupler"', 'element = "coordinate_coupler"\njoints = ["knee_angle_r"]'),
+     "[forces.knee_translations.joints]", "has no coupler in the model"),
+    (('[coordinates.knee_r_translation2]\nparameterization = "dependent"\n', ""), "[coordinates]",
+     "1 dependent coordinates (knee_r_translation1) for 2 components"),
+])
+def test_bad_knee_problem_exits_2(tmp_path, capsys, edit, key, words):
+    from iid_pin.cli import main
+
+    text = KNEE_PROBLEM.read_text().replace('urdf = "../urdf/', f'urdf = "{ROOT}/urdf/')
+    assert edit[0] in text
+    path = tmp_path / "p.toml"
+    path.write_text(text.replace(edit[0], edit[1]))
+    assert main(["solve", str(path), "-o", str(tmp_path / "r.h5"), "-q", "--intervals", "4", "--no-compile"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and key in err and words in err and "Traceback" not in err
