@@ -709,3 +709,28 @@ if __name__ == "__main__":
     mode, *rest = sys.argv[1:]
     args = [json.loads(a) for a in rest]
     print(json.dumps(_oracle_poses(*args) if mode == "poses" else _oracle_parameters(*args)))
+
+
+def test_locked_coordinate_fixes_its_coupled_translation(tmp_path):
+    """--coupled-translations joints with q1 locked (its spline translation then fixed at f(q1's default),
+    no coupler): every body where the .osim puts it, exactly."""
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.model.osim_joints import to_ours
+    from iid_pin.model.osim_kinematics import body_poses
+    from iid_pin.model.osim_paths import urdf_link_poses
+
+    path = _mini(tmp_path, "q1")
+    path.write_text(path.read_text().replace('<Coordinate name="q1"><range>-1 1</range>',
+                                             '<Coordinate name="q1"><range>-1 1</range><default_value>0.4</default_value>'
+                                             '<locked>true</locked>'))
+    model = import_osim(path, coupled_translations="joints")
+    assert model.dofs == ["q3", "q2", "q4"] and model.couplers == ()
+    urdf = tmp_path / "locked.urdf"
+    urdf.write_text(urdf_text(model, urdf))
+    posture = {"q2": -0.5, "q3": 0.1, "q4": 1.0}
+    ours = urdf_link_poses(load_human(urdf).pin_model, [posture])
+    for body, pose in body_poses(parse_osim(path), {**posture, "q1": 0.4}).items():
+        if body != "ground":
+            np.testing.assert_allclose(ours[body][0], to_ours(pose), atol=1e-11, err_msg=body)

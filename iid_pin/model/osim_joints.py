@@ -219,8 +219,8 @@ def joint_elements(joint: OsimJoint, ranges: dict, coupled_translations: str = "
     elif joint.type == "PlanarJoint":
         moving = [("prismatic", x, names[1]), ("prismatic", y, names[2]), ("revolute", z, names[0])]
     elif joint.type == "CustomJoint":
-        # a locked coordinate's coupled translations are fixed like it (the pin's transform, exact there)
-        moving, notes, couplers = _custom_elements(joint, ranges, "pin" if locked else coupled_translations)
+        moving, notes, couplers = _custom_elements(joint, ranges, coupled_translations)
+        moving, couplers = _lock_coupled(moving, couplers, locked)
     else:
         raise UserError(f"joint type {joint.type} is not supported ({', '.join(SUPPORTED)})", key=where)
     for k, element in enumerate(moving):
@@ -230,6 +230,14 @@ def joint_elements(joint: OsimJoint, ranges: dict, coupled_translations: str = "
             moving[k] = ("static", transform(rotation_about(axis, q)) if kind == "revolute" else transform(None, q * axis))
             notes.append(f"coordinate {c} locked: fixed at its default value {q:.6g}")
     return [("static", parent_frame(joint))] + moving + [("static", inverse(child_frame(joint)))], notes, couplers
+
+
+def _lock_coupled(elements: list, couplers: list, locked: dict) -> tuple[list, list]:
+    """Coupled joints whose coordinate is locked as fixed translations f(default value) (exact), without couplers."""
+    fixed = {c.joint: c for c in couplers if c.coordinate in locked}
+    out = [("static", transform(None, fixed[e[2]].value(locked[fixed[e[2]].coordinate]) * e[1]))
+           if e[0] != "static" and e[2] in fixed else e for e in elements]
+    return out, [c for c in couplers if c.joint not in fixed]
 
 
 def urdf_chain(joint: OsimJoint, elements: list, ranges: dict, used: set) -> tuple[list, list]:
