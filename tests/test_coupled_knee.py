@@ -313,3 +313,14 @@ def test_bad_knee_problem_exits_2(tmp_path, capsys, edit, key, words):
     assert main(["solve", str(path), "-o", str(tmp_path / "r.h5"), "-q", "--intervals", "4", "--no-compile"]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and key in err and words in err and "Traceback" not in err
+
+
+def test_scaled_subject_scales_the_translations_polynomials(tmp_path):
+    """A subject twice the reference height: the prismatic couplers' polynomials double with the lengths."""
+    from iid_pin.model.loading import load_human
+
+    path = tmp_path / "knee_ref.urdf"
+    path.write_text(KNEE_URDF.read_text().replace("<couplers>", '<iid_reference height="1.7" mass="53.2653"/>\n  <couplers>'))
+    plain, tall = load_human(path), load_human(path, subject_height=3.4, subject_mass=53.2653)
+    for a, b in zip(plain.couplers, tall.couplers):
+        np.testing.assert_allclose(b.coefficients, 2.0 * np.array(a.coefficients), rtol=1e-12)

@@ -17,10 +17,12 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from iid_pin.errors import UserError
+from iid_pin.model.urdf_tree import numbers
 
 
 @dataclass(frozen=True)
@@ -55,10 +57,6 @@ def complete_posture(posture: dict, couplers) -> dict:
 
 def coupler_lines(couplers, indent: str = "  ") -> list[str]:
     """The ``<couplers>`` element (nothing if there are none)."""
-    from xml.sax.saxutils import quoteattr
-
-    from iid_pin.model.urdf_tree import numbers
-
     if not couplers:
         return []
     out = [f"{indent}<couplers>"]
