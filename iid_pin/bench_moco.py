@@ -82,11 +82,11 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
 
 def like_ours(workdir: Path, moving_knee: bool = False) -> Path:
     """The .osim made like our model (our muscle paths, our pin knee: iid_pin/moco/our_paths.py), in ``workdir``;
-    ``moving_knee``: like urdf/squat_to_stand_knee.urdf (its paths, the .osim's own knee, which it keeps)."""
+    ``moving_knee``: like urdf/squat_to_stand_knee.urdf (its paths, the .osim's own knee and patella, which it keeps)."""
     from iid_pin.moco.our_paths import write_osim_with_our_paths
 
-    if moving_knee:
-        return write_osim_with_our_paths(OSIM, KNEE_URDF, workdir / "squat_like_iid_pin_knee.osim", {"patella_r": "tibia_r"})
+    if moving_knee:     # the patella on its own joints there, as in the .osim
+        return write_osim_with_our_paths(OSIM, KNEE_URDF, workdir / "squat_like_iid_pin_knee.osim", {})
     return write_osim_with_our_paths(OSIM, URDF, workdir / "squat_like_iid_pin.osim", {"patella_r": "tibia_r"},
                                      ("knee_r",))
 

@@ -17,7 +17,7 @@ from types import SimpleNamespace
 from iid_pin.elements.muscles import Muscles
 from iid_pin.errors import UserError
 from iid_pin.moco.moments import opensim_moments, opensim_muscles, our_moments, states_from_solution
-from iid_pin.moco.our_paths import write_osim_with_our_paths
+from iid_pin.moco.our_paths import hosted, write_osim_with_our_paths
 from iid_pin.model.muscles import load_muscles
 from iid_pin.problem.spec import load_problem
 
@@ -45,7 +45,7 @@ if __name__ == "__main__":
         _, ours = our_moments(element, urdf, states, list(COORDINATES))
         original = opensim_moments(opensim_muscles(OSIM, states), names)
         with tempfile.TemporaryDirectory() as tmp:
-            paths = write_osim_with_our_paths(OSIM, urdf, Path(tmp) / "our_paths.osim", {"patella_r": "tibia_r"})
+            paths = write_osim_with_our_paths(OSIM, urdf, Path(tmp) / "our_paths.osim", hosted(urdf, "patella_r"))
             with_ours = opensim_moments(opensim_muscles(paths, states), names)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)

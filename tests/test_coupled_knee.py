@@ -14,13 +14,14 @@ ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 KNEE_URDF = ROOT / "urdf" / "squat_to_stand_knee.urdf"
 KNEE_PROBLEM = ROOT / "problems" / "squat_to_stand_knee.toml"
+PATELLA_URDF = ROOT / "urdf" / "squat_to_stand_knee_patella.urdf"
 TRANSLATIONS = ("knee_r_translation1", "knee_r_translation2")
 
 
-def _imported(tmp_path, osim=OSIM, mode="joints", name="knee.urdf"):
+def _imported(tmp_path, osim=OSIM, mode="joints", name="knee.urdf", bodies="fixed"):
     from iid_pin.model.osim_import import import_osim, urdf_text
 
-    model = import_osim(osim, coupled_translations=mode)
+    model = import_osim(osim, coupled_translations=mode, coupled_bodies=bodies)
     urdf = tmp_path / name
     urdf.write_text(urdf_text(model, urdf))
     return model, urdf
@@ -62,6 +63,35 @@ def test_moving_knee_reproduces_the_osim_kinematics(tmp_path):
     assert off > 5e-4
 
 
+def test_patella_on_coupled_joints_follows_the_osim_kinematics(tmp_path):
+    """--coupled-bodies joints: the patella on three coupled joints (its splines of knee_angle_r_beta =
+    -knee_angle_r, as polynomials of knee_angle_r), every body where the .osim puts it within the stated fit
+    errors (0.03 mm, 0.56 mrad); its coupled coordinate still mapped as -knee_angle_r."""
+    from iid_pin.model.couplers import complete_posture
+    from iid_pin.model.loading import load_human
+    from iid_pin.model.opensim import parse_osim
+    from iid_pin.model.osim_joints import to_ours
+    from iid_pin.model.osim_kinematics import body_poses, complete_values
+    from iid_pin.model.osim_paths import urdf_link_poses
+
+    model, urdf = _imported(tmp_path, bodies="joints")
+    patella = ["patellofemoral_r_translation1", "patellofemoral_r_translation2", "patellofemoral_r_rotation1"]
+    assert [c.joint for c in model.couplers] == [*TRANSLATIONS, *patella]
+    assert all(c.coordinate == "knee_angle_r" and "max error" in c.note for c in model.couplers)
+    assert [(c.joint, c.scale) for c in model.opensim.coordinates if c.path.endswith("beta")] == [("knee_angle_r", -1.0)]
+    human = load_human(urdf)
+    osim = parse_osim(OSIM)
+    postures = [{"knee_angle_r": q, "ankle_angle_r": 0.3, "hip_flexion_r": -1.0} for q in np.linspace(-2.09, 0.0, 9)]
+    ours = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
+    worst = 0.0
+    for k, posture in enumerate(postures):
+        for body, pose in body_poses(osim, complete_values(osim, posture)).items():
+            if body != "ground":
+                worst = max(worst, np.linalg.norm(ours[body][k][:3, 3] - to_ours(pose)[:3, 3]),
+                            0.05 * np.abs(ours[body][k][:3, :3] - to_ours(pose)[:3, :3]).max())
+    assert 1e-7 < worst < 1e-4
+
+
 def _strip_wraps(tmp_path) -> Path:
     """The squat .osim without wrap objects on the paths (OpenSim's lengths are then its point paths')."""
     text = re.sub(r"<PathWrapSet>.*?</PathWrapSet>", "<PathWrapSet><objects /><groups /></PathWrapSet>",
@@ -73,17 +103,22 @@ def _strip_wraps(tmp_path) -> Path:
 
 def test_moving_knee_path_lengths_and_moment_arms_equal_opensims(tmp_path):
     """Without wrap objects, the muscles not on the patella have OpenSim's lengths to 1e-9 m and its moment
-    arms (the total derivative through the couplers) to 1e-7 m, where the pin knee is off by millimetres."""
+    arms (the total derivative through the couplers) to 1e-7 m, where the pin knee is off by millimetres; with
+    the patella on its joints its muscles have them within its polynomials' error."""
     if importlib.util.find_spec("opensim") is None:
         pytest.skip("opensim not installed (pip install opensim)")
     from iid_pin.model.osim_check import compare_with_opensim
 
     osim = _strip_wraps(tmp_path)
     exact = {"bifemsh_r", "med_gas_r", "semimem_r", "glut_max2_r", "psoas_r", "soleus_r", "tib_ant_r"}
-    for mode, name in (("joints", "knee.urdf"), ("pin", "pin.urdf")):
-        _, urdf = _imported(tmp_path, osim, mode, name)
+    for mode, name, bodies in (("joints", "knee.urdf", "fixed"), ("pin", "pin.urdf", "fixed"),
+                               ("joints", "patella.urdf", "joints")):
+        _, urdf = _imported(tmp_path, osim, mode, name, bodies)
         errors = {e.name: e for e in compare_with_opensim(osim, urdf)[0]}
         knee = [errors[m] for m in ("bifemsh_r", "med_gas_r", "semimem_r")]
+        if bodies == "joints":        # the patella's muscles too, within its polynomials' error
+            for m in ("rect_fem_r", "vas_int_r"):
+                assert errors[m].length_max < 1e-4 and max(errors[m].moment_arm_rms) < 1e-3, errors[m]
         if mode == "joints":
             for m in exact:
                 assert errors[m].length_max < 1e-9 and max(errors[m].moment_arm_rms) < 1e-7, errors[m]
@@ -195,15 +230,18 @@ def test_bad_couplers_are_user_errors(tmp_path):
     assert info.value.key == "forces.knee" and "--coupled-translations joints" in str(info.value)
 
 
-def test_bundled_knee_urdf_is_a_fresh_import():
-    """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints` (points to
-    1e-9 m: fitted to OpenSim's lengths); without opensim, the links, joints and couplers."""
+@pytest.mark.parametrize("urdf, bodies", [(KNEE_URDF, "fixed"), (PATELLA_URDF, "joints")])
+def test_bundled_knee_urdfs_are_fresh_imports(urdf, bodies):
+    """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints`, and
+    squat_to_stand_knee_patella.urdf with `--coupled-bodies joints` too (points to 1e-9 m: fitted to OpenSim's
+    lengths); without opensim, the links, joints and couplers."""
     from iid_pin.model.osim_check import opensim_available
     from iid_pin.model.osim_import import import_osim, urdf_text
 
     fit = opensim_available()
-    fresh = urdf_text(import_osim(OSIM, fit_wraps=fit, coupled_translations="joints"), KNEE_URDF).splitlines()
-    bundled = KNEE_URDF.read_text().splitlines()
+    fresh = urdf_text(import_osim(OSIM, fit_wraps=fit, coupled_translations="joints", coupled_bodies=bodies),
+                      urdf).splitlines()
+    bundled = urdf.read_text().splitlines()
     if not fit:
         def cut(lines):
             return [line for line in lines if "<point " not in line and "<muscle " not in line]
@@ -218,18 +256,23 @@ def test_bundled_knee_urdf_is_a_fresh_import():
             assert a == b
 
 
-def test_squat_to_stand_on_the_moving_knee_solves():
-    """N = 10: converges with the translations on f at every point and the coupler's force carrying them."""
+@pytest.mark.parametrize("problem", ["squat_to_stand_knee.toml", "squat_to_stand_knee_patella.toml"])
+def test_squat_to_stand_on_the_moving_knee_solves(problem):
+    """N = 10: converges with every coupled joint on its f at every point and the coupler's force carrying
+    the knee's reaction along the translations."""
+    from iid_pin.model.loading import load_human
     from iid_pin.problem.solve import solve_problem
     from iid_pin.problem.spec import load_problem
 
-    spec = load_problem(KNEE_PROBLEM, intervals=10, overrides=["solver.compile=false"])
+    spec = load_problem(ROOT / "problems" / problem, intervals=10, overrides=["solver.compile=false"])
     result, _ = solve_problem(spec, out=None, warm_start=False)
     assert result.converged
     names = list(result.joint_names)
     knee = result.q[:, names.index("knee_angle_r")]
-    for j, c in zip(TRANSLATIONS, (0.00313086361439, 0.00588369223989)):
-        np.testing.assert_allclose(result.q[:, names.index(j)], c * knee, atol=1e-9)
+    couplers = load_human(spec.urdf).couplers
+    assert len(couplers) == (5 if "patella" in problem else 2)
+    for c in couplers:
+        np.testing.assert_allclose(result.q[:, names.index(c.joint)], c.value(knee), atol=1e-8)
     assert np.abs(result.outputs["knee_translations_force"]).max() > 100.0     # N: the knee's reaction along them
 
 

@@ -22,6 +22,17 @@ from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.opensim_map import read_opensim_map
 
 
+def hosted(urdf_path, link: str) -> dict:
+    """{link: its parent} if the URDF fixes ``link`` on its parent (a coupled body of the pin-knee import: the
+    patella on the tibia), else {} (the link on joints of its own, --coupled-translations joints)."""
+    import xml.etree.ElementTree as ET
+
+    for joint in ET.parse(urdf_path).getroot().findall("joint"):
+        if joint.find("child").get("link") == link:
+            return {link: joint.find("parent").get("link")} if joint.get("type") == "fixed" else {}
+    return {}
+
+
 def our_points(urdf_path, moved: dict) -> dict:
     """{OpenSim muscle name: [(body path, location in the body)]} from the URDF's muscles and map."""
     import pinocchio as pin

@@ -30,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                              "pin (default) replaces them by the best-fit fixed centre; joints keeps them as prismatic "
                              "joints tied to the rotation's coordinate by polynomial couplers (<couplers>, held in a "
                              "problem by the coordinate_coupler element)")
+    parser.add_argument("--coupled-bodies", choices=("fixed", "joints"), default="fixed",
+                        help="a body moved only by dependent coordinates of a CoordinateCouplerConstraint (the patella): "
+                             "fixed (default) on the body it moves least against; joints keeps it on its own joints, each "
+                             "tied to the independent coordinate by a polynomial coupler")
     parser.add_argument("--no-check", action="store_true",
                         help="do not compare lengths and moment arms with OpenSim (even where it is installed)")
     return parser
@@ -45,7 +49,8 @@ def run(args, out=None) -> int:
     if not source.is_file():
         raise UserError("OpenSim model file not found", file=str(source))
     imported = import_osim(source, skip_unknown=args.skip_unknown, fit_wraps=args.fit_wraps,
-                           coupled_translations=getattr(args, "coupled_translations", "pin"))
+                           coupled_translations=getattr(args, "coupled_translations", "pin"),
+                           coupled_bodies=getattr(args, "coupled_bodies", "fixed"))
     target = Path(args.output) if args.output else Path("urdf") / f"{source.stem}.urdf"
     if target.parent and not target.parent.exists():
         target.parent.mkdir(parents=True, exist_ok=True)

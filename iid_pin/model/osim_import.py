@@ -22,8 +22,9 @@ from iid_pin.model.couplers import complete_posture, coupler_lines
 from iid_pin.model.muscles import OPTIONAL, Muscle
 from iid_pin.model.opensim import OsimModel, OsimMuscle, parse_osim
 from iid_pin.model.opensim_map import MappedActuator, MappedBody, MappedCoordinate, MappedMuscle, OpenSimMap, opensim_map_lines
-from iid_pin.model.osim_joints import (C, COUPLED_MODES, SUPPORTED, coupled_attachment, coupled_range,
-                                       dependent_coordinates, is_coupled, joint_elements, to_ours, urdf_chain)
+from iid_pin.model.osim_joints import (C, COUPLED_MODES, SUPPORTED, coupled_attachment, coupled_body_elements,
+                                       coupled_range, dependent_coordinates, is_coupled, joint_elements, to_ours,
+                                       urdf_chain)
 from iid_pin.model.osim_paths import (ExactPaths, approximate_path, muscle_sampling, rule_path, urdf_link_poses,
                                      wrap_vias)
 from iid_pin.model.urdf_tree import TreeJoint, TreeLink, comment, number, numbers, tree_lines
@@ -123,7 +124,8 @@ def muscle_parameters(om: OsimMuscle, path: str) -> dict:
     return out
 
 
-def _tree(model: OsimModel, dependent: dict, coupled_translations: str = "pin") -> tuple[list, list, list, set, list]:
+def _tree(model: OsimModel, dependent: dict, coupled_translations: str = "pin",
+          coupled_bodies: str = "fixed") -> tuple[list, list, list, set, list]:
     """(links, joints, approximations, bodies without a joint of their own, couplers) of the model's tree."""
     for j in model.joints.values():
         if j.type not in SUPPORTED:
@@ -136,10 +138,14 @@ def _tree(model: OsimModel, dependent: dict, coupled_translations: str = "pin") 
         links.append(TreeLink(b.name, b.mass, C @ b.com, C @ b.inertia @ C.T, note=f"OpenSim body {b.name}"))
     joints, approximations, couplers = [], [], []
     coupled = {j.child for j in model.joints.values() if is_coupled(j, dependent)}
+    kept = coupled if coupled_bodies == "joints" else set()     # coupled bodies on joints of their own
     for j in model.joints.values():
-        if j.child in coupled:
+        if j.child in coupled - kept:
             continue
-        elements, notes, new_couplers = joint_elements(j, ranges, coupled_translations)
+        if j.child in kept:
+            elements, notes, new_couplers = coupled_body_elements(model, j, ranges)
+        else:
+            elements, notes, new_couplers = joint_elements(j, ranges, coupled_translations)
         for c in new_couplers:
             if c.joint in used:
                 raise UserError(f"the coupled translation's joint name {c.joint} is taken", file=model.path,
@@ -151,6 +157,7 @@ def _tree(model: OsimModel, dependent: dict, coupled_translations: str = "pin") 
         links += new_links
         joints += new_joints
         approximations += [(f"joint {j.name}", n) for n in notes]
+    coupled = coupled - kept
     for j in model.joints.values():
         if j.child not in coupled:
             continue
@@ -195,7 +202,8 @@ def _opensim_targets(model: OsimModel, muscles: list, dependent: dict) -> dict:
 
 
 def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = False, only=None,
-                rules: dict | None = None, coupled_translations: str = "pin", fit_weight=None) -> ImportedModel:
+                rules: dict | None = None, coupled_translations: str = "pin", coupled_bodies: str = "fixed",
+                fit_weight=None) -> ImportedModel:
     """Read ``path`` and convert it (see the module docstring). A muscle of another class than
     MUSCLE_PROPERTIES' is a UserError naming it, or, with ``skip_unknown``, left out and listed. ``fit_wraps``:
     replace each wrap object by a via point fitted to OpenSim's own lengths (needs ``opensim``), else ignore
@@ -203,14 +211,18 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
     {muscle: {point: rule}} explicit path rules (iid_pin.model.osim_paths.rule_path) instead of the fits.
     ``coupled_translations``: "pin" (a CustomJoint's translations that follow its rotation replaced by the
     best-fit pin) or "joints" (kept as prismatic joints with couplers, iid_pin.model.osim_joints).
+    ``coupled_bodies``: "fixed" (a body moved only by dependent coordinates, the patella, fixed on the body
+    it moves least against) or "joints" (on a chain of coupled joints, iid_pin.model.osim_joints).
     ``fit_weight(posture, crossed coordinates) -> weight``: the postures' weights in the path fits (default uniform)."""
     if coupled_translations not in COUPLED_MODES:
         raise UserError(f"coupled translations {coupled_translations!r}: choose {' or '.join(COUPLED_MODES)}",
                         key="--coupled-translations")
+    if coupled_bodies not in ("fixed", "joints"):
+        raise UserError(f"coupled bodies {coupled_bodies!r}: choose fixed or joints", key="--coupled-bodies")
     model = parse_osim(path)
     rules = rules or {}
     dependent = dependent_coordinates(model)
-    links, joints, approximations, coupled, couplers = _tree(model, dependent, coupled_translations)
+    links, joints, approximations, coupled, couplers = _tree(model, dependent, coupled_translations, coupled_bodies)
     left_out = []
     g = model.gravity
     if np.linalg.norm(g) > 0 and not np.allclose(g / np.linalg.norm(g), (0.0, -1.0, 0.0)):

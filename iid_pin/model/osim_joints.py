@@ -19,7 +19,8 @@ The world is OpenSim's ground turned the same way, so gravity is along -z.
   (iid_pin.model.couplers; held in a problem by the ``coordinate_coupler`` element).
 - A joint moved only by dependent coordinates of CoordinateCouplerConstraints (the patella) is not a
   degree of freedom here: :func:`coupled_attachment` fixes its body to the body relative to which it moves
-  least over the independent coordinate's range.
+  least over the independent coordinate's range; with ``coupled_translations="joints"``
+  :func:`coupled_body_elements` keeps it as a chain of coupled joints instead.
 """
 
 from __future__ import annotations
@@ -179,6 +180,49 @@ def coupled_joints(joint: OsimJoint, coupled: list, ranges: dict) -> tuple[list,
         elements.append(("prismatic", u, dof))
         notes.append(note)
         couplers.append(Coupler(dof, c, coefficients, note))
+    return elements, notes, couplers
+
+
+def coupled_body_elements(model: OsimModel, joint: OsimJoint, ranges: dict) -> tuple[list, list, list]:
+    """(elements, notes, couplers) of a CustomJoint moved only by dependent coordinates (the patella), kept as
+    a chain of coupled joints: each axis with a coordinate a prismatic or revolute joint ``<joint>_<axis>``
+    whose value is a polynomial of the independent coordinate fitted to OpenSim's axis function of the
+    coupler's function of it, translations before rotations (constant axes folded into the origins)."""
+    where = f"joint {joint.name}"
+    if joint.type != "CustomJoint":
+        raise UserError(f"a coupled {joint.type} cannot be kept as joints (CustomJoint only)", file=model.path, key=where)
+    by_dependent = {cpl.dependent: cpl for cpl in model.couplers.values()}
+    axes = {ta.name: ta for ta in joint.transform}
+    translations, rotations, notes, couplers, fixed_t = [], [], [], [], np.zeros(3)
+    for name in ("translation1", "translation2", "translation3", "rotation1", "rotation2", "rotation3"):
+        ta = axes.get(name)
+        if ta is None:
+            continue
+        f, u = axis_function(ta), ta.axis / np.linalg.norm(ta.axis)
+        if not ta.coordinates or f.kind == "constant":
+            value = evaluate(f, 0.0)
+            if name.startswith("translation"):
+                fixed_t = fixed_t + value * u
+            else:
+                rotations.append(("static", transform(rotation_about(u, value))))
+            continue
+        cpl = by_dependent[_single_coordinate(joint, ta)]
+        c = cpl.independent[0]
+        lower, upper = ranges[c]
+        qs = np.linspace(lower, upper, FIT_SAMPLES)
+        values = np.array([evaluate(f, evaluate(cpl.function, q)) for q in qs])
+        coefficients, degree, error = fit_polynomial(qs, values, FIT_TOLERANCE)
+        dof = f"{joint.name}_{name}"
+        unit = "mm" if name.startswith("translation") else "mrad"
+        note = (f"{name} of {joint.name} ({f.tag or f.kind} of {cpl.dependent} = {cpl.function.tag or cpl.function.kind} "
+                f"of {c}) kept as {'prismatic' if unit == 'mm' else 'revolute'} joint {dof} = f({c}), f the degree-{degree} "
+                f"polynomial fitted over {c} in [{lower:.4g}, {upper:.4g}]: {1e3 * error:.2g} {unit} max error")
+        element = ("prismatic" if unit == "mm" else "revolute", u, dof)
+        (translations if unit == "mm" else rotations).append(element)
+        notes.append(note)
+        couplers.append(Coupler(dof, c, coefficients, note))
+    elements = ([("static", parent_frame(joint)), ("static", transform(None, fixed_t))] + translations + rotations
+                + [("static", inverse(child_frame(joint)))])
     return elements, notes, couplers
 
 
