@@ -21,13 +21,13 @@ from iid_pin.errors import UserError
 ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
-KNEE_URDF = ROOT / "urdf" / "squat_to_stand_knee.urdf"
 OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
 VARIANTS = {   # name -> (problem file, Moco's activation dynamics, tag of our files)
     "activation dynamics": ("problems/squat_to_stand.toml", True, "dynamics"),
     "activations as controls": ("problems/squat_to_stand_activations.toml", False, "activations"),
     # ours with the knee translating as OpenSim's (urdf/squat_to_stand_knee.urdf); Moco's the same solve as above
     "activation dynamics, moving knee": ("problems/squat_to_stand_knee.toml", True, "knee"),
+    "activation dynamics, moving knee and patella": ("problems/squat_to_stand_knee_patella.toml", True, "patella"),
 }
 
 
@@ -80,15 +80,16 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
                result.wall_time), workdir / name / name
 
 
-def like_ours(workdir: Path, moving_knee: bool = False) -> Path:
-    """The .osim made like our model (our muscle paths, our pin knee: iid_pin/moco/our_paths.py), in ``workdir``;
-    ``moving_knee``: like urdf/squat_to_stand_knee.urdf (its paths, the .osim's own knee and patella, which it keeps)."""
-    from iid_pin.moco.our_paths import write_osim_with_our_paths
+def like_ours(workdir: Path, urdf: Path = URDF) -> Path:
+    """The .osim made like our model ``urdf`` (iid_pin/moco/our_paths.py), in ``workdir``: our muscle paths, a
+    body our URDF fixes on another (the patella) moved there, and our pin knee where the URDF has one (no
+    couplers: the .osim's knee splines rewritten to it), else the .osim's own knee."""
+    from iid_pin.model.loading import load_human
+    from iid_pin.moco.our_paths import hosted, write_osim_with_our_paths
 
-    if moving_knee:     # the patella on its own joints there, as in the .osim
-        return write_osim_with_our_paths(OSIM, KNEE_URDF, workdir / "squat_like_iid_pin_knee.osim", {})
-    return write_osim_with_our_paths(OSIM, URDF, workdir / "squat_like_iid_pin.osim", {"patella_r": "tibia_r"},
-                                     ("knee_r",))
+    pin_knee = not load_human(urdf).couplers
+    name = "squat_like_iid_pin.osim" if urdf == URDF else f"like_{Path(urdf).stem}.osim"
+    return write_osim_with_our_paths(OSIM, urdf, workdir / name, hosted(urdf, "patella_r"), ("knee_r",) if pin_knee else ())
 
 
 def _moco_row(tool: str, variant: str, mesh: int, request: dict, workdir: Path, name: str, moco_solve: str,
@@ -130,9 +131,12 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     version = evaluated["version"].split("-")[0]
     rows = [_moco_row(f"Moco {version}", variant, mesh, base, workdir, f"moco_{tag}", moco_solve, timeout, out), row]
     if on_our_model:
-        knee = ours_tag == "knee"
-        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir, knee))}, workdir,
-                              f"moco_like_iid_pin_{'knee_' if knee else ''}{tag}", moco_solve, timeout, out))
+        from iid_pin.problem.spec import load_problem
+
+        urdf = load_problem(ROOT / problem).urdf
+        prefix = "" if urdf == URDF else f"{ours_tag}_"
+        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir, urdf))}, workdir,
+                              f"moco_like_iid_pin_{prefix}{tag}", moco_solve, timeout, out))
     return [r for r in rows if r is not None]
 
 

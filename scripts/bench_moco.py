@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """iid_pin against OpenSim Moco on Moco's predictive squat-to-stand, both variants, one after the other:
-`python scripts/bench_moco.py [--mesh 50 100] [--variant dynamics|activations|knee] [-o DIR] [--moco solve|reuse|skip]`
-(knee: ours on urdf/squat_to_stand_knee.urdf, the knee translating as OpenSim's, against Moco's activation-dynamics
+`python scripts/bench_moco.py [--mesh 50 100] [--variant dynamics|activations|knee|patella] [-o DIR] [--moco solve|reuse|skip]`
+(knee: ours on urdf/squat_to_stand_knee.urdf, the knee translating as OpenSim's; patella: on
+urdf/squat_to_stand_knee_patella.urdf, the patella on its own joints too; both against Moco's activation-dynamics
 solve).
 
 Prints a Markdown table (wall time, iterations, each tool's objective, iid_pin's solution by Moco's goal) and
@@ -22,7 +23,7 @@ from iid_pin.errors import UserError
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mesh", type=int, nargs="+", default=[50], help="mesh intervals (default 50)")
-    parser.add_argument("--variant", choices=["dynamics", "activations", "knee"], nargs="+", default=["dynamics", "activations"])
+    parser.add_argument("--variant", choices=["dynamics", "activations", "knee", "patella"], nargs="+", default=["dynamics", "activations"])
     parser.add_argument("-o", "--out", default="results/bench_moco", help="folder for results and logs")
     parser.add_argument("--threads", type=int, default=2, help="Moco's threads (default 2)")
     parser.add_argument("--on-our-model", action="store_true",
@@ -39,7 +40,7 @@ if __name__ == "__main__":
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         names = {"dynamics": "activation dynamics", "activations": "activations as controls",
-                 "knee": "activation dynamics, moving knee"}
+                 "knee": "activation dynamics, moving knee", "patella": "activation dynamics, moving knee and patella"}
         rows = []
         for variant in args.variant:
             for mesh in args.mesh:
