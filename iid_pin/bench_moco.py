@@ -22,9 +22,12 @@ ROOT = Path(__file__).resolve().parents[1]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
 OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
-VARIANTS = {   # name -> (problem file, Moco's activation dynamics)
-    "activation dynamics": ("problems/squat_to_stand.toml", True),
-    "activations as controls": ("problems/squat_to_stand_activations.toml", False),
+VARIANTS = {   # name -> (problem file, Moco's activation dynamics, tag of our files)
+    "activation dynamics": ("problems/squat_to_stand.toml", True, "dynamics"),
+    "activations as controls": ("problems/squat_to_stand_activations.toml", False, "activations"),
+    # ours with the knee translating as OpenSim's (urdf/squat_to_stand_knee.urdf); Moco's the same solve as above
+    "activation dynamics, moving knee": ("problems/squat_to_stand_knee.toml", True, "knee"),
+    "activation dynamics, moving knee and patella": ("problems/squat_to_stand_knee_patella.toml", True, "patella"),
 }
 
 
@@ -77,12 +80,16 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
                result.wall_time), workdir / name / name
 
 
-def like_ours(workdir: Path) -> Path:
-    """The .osim made like our model (our muscle paths, our knee: iid_pin/moco/our_paths.py), in ``workdir``."""
-    from iid_pin.moco.our_paths import write_osim_with_our_paths
+def like_ours(workdir: Path, urdf: Path = URDF) -> Path:
+    """The .osim made like our model ``urdf`` (iid_pin/moco/our_paths.py), in ``workdir``: our muscle paths, a
+    body our URDF fixes on another (the patella) moved there, and our pin knee where the URDF has one (no
+    couplers: the .osim's knee splines rewritten to it), else the .osim's own knee."""
+    from iid_pin.model.loading import load_human
+    from iid_pin.moco.our_paths import hosted, write_osim_with_our_paths
 
-    return write_osim_with_our_paths(OSIM, URDF, workdir / "squat_like_iid_pin.osim", {"patella_r": "tibia_r"},
-                                     ("knee_r",))
+    pin_knee = not load_human(urdf).couplers
+    name = "squat_like_iid_pin.osim" if urdf == URDF else f"like_{Path(urdf).stem}.osim"
+    return write_osim_with_our_paths(OSIM, urdf, workdir / name, hosted(urdf, "patella_r"), ("knee_r",) if pin_knee else ())
 
 
 def _moco_row(tool: str, variant: str, mesh: int, request: dict, workdir: Path, name: str, moco_solve: str,
@@ -109,14 +116,14 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     """Moco's row (if any), iid_pin's, and with ``on_our_model`` Moco's on the .osim made like ours, of one
     variant at one mesh. ``moco_solve``: "solve"; "reuse" (Moco's solves from a previous run in ``workdir``,
     their JSON; a solve not found there is left out); "skip" (iid_pin's row only)."""
-    problem, dynamics = VARIANTS[variant]
+    problem, dynamics, ours_tag = VARIANTS[variant]
     tag = ("dynamics" if dynamics else "activations") + f"_{mesh}"
     base = {"model": str(OSIM), "activation_dynamics": dynamics, "mesh_intervals": mesh, "threads": threads}
-    row, stem = ours(problem, mesh, workdir, f"iid_pin_{tag}")
+    row, stem = ours(problem, mesh, workdir, f"iid_pin_{ours_tag}_{mesh}")
     row.variant = variant
     out(f"iid_pin {variant}, N = {mesh}: {row.objective:.6f}, {row.iterations} iterations, {row.wall_time:.2f} s")
     evaluated = moco({**base, "task": "evaluate", "states": f"{stem}_states.sto", "controls": f"{stem}_controls.sto"},
-                     workdir, f"moco_evaluates_iid_pin_{tag}", timeout)
+                     workdir, f"moco_evaluates_iid_pin_{ours_tag}_{mesh}", timeout)
     row.moco_objective = evaluated["objective"]
     out(f"  Moco's goal on it: {row.moco_objective:.6f}")
     if moco_solve == "skip":
@@ -124,8 +131,12 @@ def run_variant(variant: str, mesh: int, workdir: Path, threads: int = 2, moco_s
     version = evaluated["version"].split("-")[0]
     rows = [_moco_row(f"Moco {version}", variant, mesh, base, workdir, f"moco_{tag}", moco_solve, timeout, out), row]
     if on_our_model:
-        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir))}, workdir,
-                              f"moco_like_iid_pin_{tag}", moco_solve, timeout, out))
+        from iid_pin.problem.spec import load_problem
+
+        urdf = load_problem(ROOT / problem).urdf
+        prefix = "" if urdf == URDF else f"{ours_tag}_"
+        rows.append(_moco_row(OUR_MODEL, variant, mesh, {**base, "model": str(like_ours(workdir, urdf))}, workdir,
+                              f"moco_like_iid_pin_{prefix}{tag}", moco_solve, timeout, out))
     return [r for r in rows if r is not None]
 
 

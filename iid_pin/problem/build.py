@@ -258,13 +258,17 @@ def _releases_final(spec, elements) -> bool:
 
 
 def _midpoint_acceleration(spec: ProblemSpec, elements) -> str:
-    """The Hermite–Simpson midpoint scheme: "free" needs every force at a midpoint to follow from the state
-    there, so no element whose forces are free at each point (``instant_forces``: they would absorb a
-    node/midpoint zig-zag of the accelerations) and no loop (its acceleration rows hold at the nodes only).
-    "auto" takes "free" where that holds, else "linear"; an explicit "free" that does not hold is an error."""
-    unsound = [e for e in elements if getattr(e, "instant_forces", False) or e.kind == "loop"]
+    """The Hermite–Simpson midpoint scheme. "free" needs every force at a midpoint to follow from the state
+    there: no element whose forces are free at each point (``instant_forces``: they would absorb a
+    node/midpoint zig-zag of the accelerations) and no loop held at the acceleration level (its rows hold at
+    the nodes only); position-level loops hold at every point with dependent coordinates, so they allow it.
+    "auto" takes "free" where there is neither kind of element nor any loop (loops with free midpoints are
+    not measured on the pedaling and crank studies yet), else "linear"; an explicit "free" that does not
+    hold is an error."""
+    unsound = [e for e in elements if getattr(e, "instant_forces", False)
+               or (e.kind == "loop" and getattr(e, "level", "") != "position")]
     if spec.midpoint_acceleration == "auto":
-        return "linear" if unsound else "free"
+        return "linear" if unsound or any(e.kind == "loop" for e in elements) else "free"
     if spec.midpoint_acceleration == "free" and unsound:
         e = unsound[0]
         raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
@@ -392,7 +396,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     fixed_given = {**spec.fixed_joints, **{c.name: c.value for c in spec.coordinates if c.parameterization == "fixed"}}
     supports = _supports(spec, model, names, fixed_given, env_columns)
     fixed_values = np.array([fixed_given.get(n, 0.0) for n in names])
-    context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path)
+    context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path, human.couplers)
     elements = _build_elements(spec, context)
     element_bounds = {}
     for e in elements:
