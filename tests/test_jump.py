@@ -275,3 +275,12 @@ def test_takeoff_without_rotation_holds_the_angular_momentum(tmp_path):
     assert abs(spin(held)) <= 0.5 + 1e-6
     assert abs(spin(free)) > 2.0
     np.testing.assert_allclose(held.outputs["angular_momentum"][-1, 1], spin(held), atol=1e-9)
+
+
+def test_a_urdf_name_with_dots_compiles(tmp_path):
+    """The compiled point functions are named after the URDF; a name like svj.v2.urdf must still compile."""
+    (tmp_path / "svj.v2.urdf").write_text((ROOT / "urdf" / "svj.urdf").read_text())
+    text = (ROOT / "problems" / "svj.toml").read_text().replace('"../urdf/svj.urdf"', f'"{tmp_path / "svj.v2.urdf"}"')
+    (tmp_path / "p.toml").write_text(text.replace('\nactivation = "dynamics"\n', '\nactivation = "bound"\n'))
+    result, _ = solve_problem(load_problem(tmp_path / "p.toml", intervals=4), out=None, warm_start=False)
+    assert result.converged

@@ -7,6 +7,7 @@ bounds, so a new value needs no rebuild). At every point: rnea(q, v, a) = Î£_e Ï
 element's rows; the goals add their costs and constraints.
 """
 
+import re
 from dataclasses import dataclass
 
 import casadi as ca
@@ -564,7 +565,8 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         x0[dependent_start:dependent_start + block.size] = np.clip(
             block, lbx[dependent_start:dependent_start + block.size], ubx[dependent_start:dependent_start + block.size])
     stacked = point
-    label = f"{spec.urdf.stem}_points" if spec.solver.get("compile") else None
+    # the label names generated C functions: only identifier characters (a URDF may be called "svj.v2.urdf")
+    label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.get("compile") else None
     objective, g_expr, y_value, derivatives = lifted_derivatives(x, objective, g_lifted, y_sym, Z, stacked, label)
 
     def at_solution(expr):
