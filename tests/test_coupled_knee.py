@@ -345,6 +345,8 @@ def test_weighted_path_fit_trades_the_range_for_the_weighted_postures(tmp_path):
      "[forces.knee_translations.joints]", "has no coupler in the model"),
     (('[coordinates.knee_r_translation2]\nparameterization = "dependent"\n', ""), "[coordinates]",
      "1 dependent coordinates (knee_r_translation1) for 2 components"),
+    (('[coordinates.knee_r_translation2]\nparameterization = "dependent"\n', ""), "[coordinates]",
+     "(loops: knee_translations (2)): give one dependent coordinate per held component\n"),   # no level hint
 ])
 def test_bad_knee_problem_exits_2(tmp_path, capsys, edit, key, words):
     from iid_pin.cli import main

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from iid_pin.elements.loop_closure import LoopClosure
 from iid_pin.errors import UserError
 
 NEWTON_STEPS = 50
@@ -63,8 +64,16 @@ def check_partition(dependent: list, loops: list, names: list, file) -> None:
         what = ", ".join(f"{loop.name} ({len(loop.components)})" for loop in loops) or "none"
         raise UserError(f"{len(dependent)} dependent coordinates ({', '.join(names[j] for j in dependent) or 'none'}) "
                         f"for {held} components held at the position level (loops: {what}): give one dependent "
-                        "coordinate per held component, or hold the loops at level = \"acceleration\"",
+                        f"coordinate per held component{_other_level_hint(loops)}",
                         file=file, key="coordinates")
+
+
+def _other_level_hint(loops: list) -> str:
+    """The alternative the message may offer: loop closures can be held at the acceleration level instead;
+    a coordinate coupler holds at the position level only."""
+    if any(isinstance(loop, LoopClosure) for loop in loops):
+        return ', or hold the loop closures at level = "acceleration"'
+    return ""
 
 
 def _stack(loops, fn_name: str, *args) -> np.ndarray:
