@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
+from iid_pin.elements.base import PointContribution, PointOutput, PointVariables
+from iid_pin.elements.loop_closure import holonomic_functions, holonomic_rows
 from iid_pin.errors import UserError
 
 
@@ -54,13 +55,8 @@ class CoordinateCoupler:
         q, v = ca.SX.sym("q", sym.nq), ca.SX.sym("v", sym.nv)
         phi = ca.vertcat(*[q[model.joint_index(c.joint, key)] - c.value(q[model.joint_index(c.coordinate, key)])
                            for c in chosen])
-        J = ca.jacobian(phi, q)
-        gamma = ca.jacobian(J @ v, q) @ v
-        tag = f"coupler_{name}"
         return cls(name, [c.joint for c in chosen], settings["max"], model.body_weight,
-                   ca.Function(f"{tag}_position", [q], [phi], ["q"], ["phi"]),
-                   ca.Function(f"{tag}_jacobian", [q], [J], ["q"], ["J"]),
-                   ca.Function(f"{tag}_drift", [q, v], [gamma], ["q", "v"], ["gamma"]))
+                   *holonomic_functions(f"coupler_{name}", q, v, phi))
 
     def variables(self) -> list:
         n = len(self.components)
@@ -74,14 +70,9 @@ class CoordinateCoupler:
         return {"force": np.clip(np.asarray(force, float) / self.body_weight, -self.maximum, self.maximum)}
 
     def point(self, inputs, u: dict) -> PointContribution:
-        q, v, a = inputs.q, inputs.v, inputs.a
         lam = u["force"] * self.body_weight
-        J = self.jacobian(q)
-        phi = self.position(q)
         held = self.components
-        out_rows = [rows("acceleration", J @ a + self.drift(q, v), [f"{self.name} {c} acceleration" for c in held], 0.0, 0.0),
-                    rows("position", phi, [f"{self.name} {c} position" for c in held], 0.0, 0.0),
-                    rows("velocity", J @ v, [f"{self.name} {c} velocity" for c in held], 0.0, 0.0)]
+        out_rows, J, phi = holonomic_rows(self, inputs, held, everywhere=True)
         outputs = [PointOutput(f"{self.name}_force", lam, "N | N m", ["joint"], (len(held),), list(held),
                                "constraint force along (about) each coupled joint"),
                    PointOutput(f"{self.name}_residual", phi, "m | rad", ["joint"], (len(held),), list(held),

@@ -52,6 +52,32 @@ def residual(R_a, p_a, R_b, p_b, expressed: str):
     return ca.vertcat(p_b - p_a, log3(R_b @ R_a.T))
 
 
+def holonomic_functions(tag: str, q: ca.SX, v: ca.SX, phi: ca.SX) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """Named Functions of a holonomic residual φ(q): position q -> φ, jacobian q -> J = ∂φ/∂q and
+    drift (q, v) -> γ = ∂(J v)/∂q · v (so that J a + γ is the residual's second time derivative)."""
+    J = ca.jacobian(phi, q)
+    gamma = ca.jacobian(J @ v, q) @ v
+    return (ca.Function(f"{tag}_position", [q], [phi], ["q"], ["phi"]),
+            ca.Function(f"{tag}_jacobian", [q], [J], ["q"], ["J"]),
+            ca.Function(f"{tag}_drift", [q, v], [gamma], ["q", "v"], ["gamma"]))
+
+
+def holonomic_rows(element, inputs, held: list, everywhere: bool) -> tuple[list, ca.SX, ca.SX]:
+    """The rows J a + γ = 0, φ = 0 and J v = 0 of an element with ``position``, ``jacobian`` and ``drift``
+    Functions, labelled per held component: at every point (``everywhere``), or the acceleration rows at the
+    nodes and the others at the first point. Returns (rows, J, φ)."""
+    q, v, a = inputs.q, inputs.v, inputs.a
+    J, phi = element.jacobian(q), element.position(q)
+    label = element.name
+    out = [rows("acceleration", J @ a + element.drift(q, v), [f"{label} {c} acceleration" for c in held], 0.0, 0.0,
+                at="all" if everywhere else "nodes"),
+           rows("position", phi, [f"{label} {c} position" for c in held], 0.0, 0.0,
+                at="all" if everywhere else "first"),
+           rows("velocity", J @ v, [f"{label} {c} velocity" for c in held], 0.0, 0.0,
+                at="all" if everywhere else "first")]
+    return out, J, phi
+
+
 def _labels(components):
     return [f"F{c}/BW" if len(c) == 1 else f"M{c[1]}/(BW m)" for c in components]
 
@@ -103,18 +129,13 @@ class LoopClosure:
         R_a, p_a = sym.frame_pose(q, frame_a)
         R_b, p_b = sym.frame_pose(q, frame_b)
         phi = residual(R_a, p_a, R_b, p_b, settings["frame"])[pick]
-        J = ca.jacobian(phi, q)
-        gamma = ca.jacobian(J @ v, q) @ v
         # a small world-axes displacement (δp, δθ) of frame b, to read the wrench on b from λ
         delta = ca.SX.sym("delta", 6)
         moved = residual(R_a, p_a, (ca.SX.eye(3) + ca.skew(delta[3:6])) @ R_b, p_b + delta[0:3], settings["frame"])
         D_b = ca.substitute(ca.jacobian(moved[pick], delta), delta, ca.SX.zeros(6))
         tag = f"loop_{name}"
         return cls(name, frame_a, frame_b, list(settings["components"]), settings["frame"], settings["max"],
-                   model.body_weight,
-                   ca.Function(f"{tag}_position", [q], [phi], ["q"], ["phi"]),
-                   ca.Function(f"{tag}_jacobian", [q], [J], ["q"], ["J"]),
-                   ca.Function(f"{tag}_drift", [q, v], [gamma], ["q", "v"], ["gamma"]),
+                   model.body_weight, *holonomic_functions(tag, q, v, phi),
                    ca.Function(f"{tag}_wrench_map", [q], [D_b], ["q"], ["D_b"]), settings.get("level", "acceleration"))
 
     def _scale(self) -> np.ndarray:
@@ -132,22 +153,10 @@ class LoopClosure:
         return {"wrench": np.clip(np.asarray(wrench, float) / self._scale()[:, None], -self.maximum, self.maximum)}
 
     def point(self, inputs, u: dict) -> PointContribution:
-        q, v, a = inputs.q, inputs.v, inputs.a
         lam = u["wrench"] * self._scale()
-        J = self.jacobian(q)
-        phi = self.position(q)
-        D_b = self.wrench_map(q)
-        wrench_b = D_b.T @ lam
         held = self.components
-        everywhere = self.level == "position"
-        out_rows = [
-            rows("acceleration", J @ a + self.drift(q, v), [f"{self.name} {c} acceleration" for c in held], 0.0, 0.0,
-                 at="all" if everywhere else "nodes"),
-            rows("position", phi, [f"{self.name} {c} position" for c in held], 0.0, 0.0,
-                 at="all" if everywhere else "first"),
-            rows("velocity", J @ v, [f"{self.name} {c} velocity" for c in held], 0.0, 0.0,
-                 at="all" if everywhere else "first"),
-        ]
+        out_rows, J, phi = holonomic_rows(self, inputs, held, self.level == "position")
+        wrench_b = self.wrench_map(inputs.q).T @ lam
         axes = ["x", "y", "z"]
         outputs = [
             PointOutput(f"{self.name}_wrench", lam, "N | N m", ["component"], (len(held),), list(held),

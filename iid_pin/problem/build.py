@@ -259,27 +259,30 @@ def _releases_final(spec, elements) -> bool:
 
 
 def _midpoint_acceleration(spec: ProblemSpec, elements) -> str:
-    """The Hermite–Simpson midpoint scheme. "free" needs every force at a midpoint to follow from the state
-    there: no element whose forces are free at each point (``instant_forces``: they would absorb a
-    node/midpoint zig-zag of the accelerations) and no loop held at the acceleration level (its rows hold at
-    the nodes only); position-level loops hold at every point with dependent coordinates, so they allow it.
-    "auto" takes "free" where there is neither kind of element nor any loop (loops with free midpoints are
-    not measured on the pedaling and crank studies yet), else "linear"; an explicit "free" that does not
-    hold is an error."""
-    unsound = [e for e in elements if getattr(e, "instant_forces", False)
-               or (e.kind == "loop" and getattr(e, "level", "") != "position")]
-    if spec.midpoint_acceleration == "auto":
-        return "linear" if unsound or any(e.kind == "loop" for e in elements) else "free"
+    """The Hermite–Simpson midpoint scheme as built ("" for the other transcriptions). "free" needs every force
+    at a midpoint to follow from the state there: no element whose forces are free at each point
+    (``instant_forces``: they would absorb a node/midpoint zig-zag of the accelerations) and no loop held at the
+    acceleration level (its rows hold at the nodes only); position-level loops hold at every point with
+    dependent coordinates, so they allow it. "auto" takes "free" where there is no such element and no loop
+    at all (free midpoints with loops are not measured yet), else "linear"; an explicit "free" that does not
+    hold is an error whatever the transcription."""
+    instant = [e for e in elements if getattr(e, "instant_forces", False)]
+    loops = [e for e in elements if e.kind == "loop"]
+    unsound = instant + [e for e in loops if getattr(e, "level", "") != "position"]
     if spec.midpoint_acceleration == "free" and unsound:
         e = unsound[0]
         raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
                         f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
                         file=spec.path, key="transcription.midpoint_acceleration")
+    if spec.method != "hermite_simpson":
+        return ""
+    if spec.midpoint_acceleration == "auto":
+        return "linear" if instant or loops else "free"
     return spec.midpoint_acceleration
 
 
 def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool,
-                midpoint_acceleration: str = "linear"):
+                midpoint_acceleration: str):
     """The transcription named in the spec, on its (possibly graded) mesh."""
     nodes = mesh_nodes(spec.intervals, spec.refine_after, spec.refine_factor)
     if spec.method == "hermite_simpson":
@@ -585,4 +588,4 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         ubg=ubg, g_labels=g_labels, extract=extract, objective_terms=terms_fn, term_names=term_names,
         joint_names=names, output_meta=dict(pm.outputs), parameter_index=parameter_index,
         goal_variable_index=goal_index, tau=traj.tau, body_weight=body_weight, standing_com=standing_com,
-        midpoint_acceleration=midpoints if spec.method == "hermite_simpson" else "")
+        midpoint_acceleration=midpoints)
