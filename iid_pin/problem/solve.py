@@ -9,6 +9,7 @@ from iid_pin.problem.spec import ProblemSpec
 from iid_pin.result import Result, file_sha256, units_from_model
 from iid_pin.errors import UserError
 from iid_pin.solvers.ipopt import IpoptSolver, SolveOutcome
+from iid_pin.solvers.scaling import variable_scale
 from iid_pin.tasks import DERIVED_OUTPUTS, REPORTS
 
 FIXED_OUTPUTS = ("com", "com_velocity", "tau_muscle", "tau_contact", "tau_reserve")
@@ -139,7 +140,8 @@ class PreparedProblem:
 
     def __init__(self, built: BuiltProblem, stop=None):
         self.built = built
-        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, built.spec.solver, built.nlp_options, stop)
+        scale = variable_scale(built.lbx, built.ubx) if built.spec.solver.get("scaling", "none") == "bounds" else None
+        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, built.spec.solver, built.nlp_options, stop, scale)
         self.last_x = None
 
     def bounds(self, parameters: dict | None) -> tuple[np.ndarray, np.ndarray]:

@@ -449,6 +449,8 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         "linear_solver": sol.string("linear_solver", "mumps", choices=("mumps", "spral", "ma27", "ma57")),
         # compile the per-point functions to C (cached on disk; see iid_pin/problem/native.py)
         "compile": sol.boolean("compile", True),
+        # solve in variables scaled by their bounds (iid_pin/solvers/scaling.py)
+        "scaling": sol.string("scaling", "none", choices=("bounds", "none")),
     }
     outer = _outer(sol, parameters, goals, elements)
     sol.finish()

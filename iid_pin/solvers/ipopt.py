@@ -6,6 +6,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from iid_pin.solvers.scaling import scaled_nlp
+
 
 @dataclass
 class SolveOutcome:
@@ -78,6 +80,10 @@ def max_violation(g, lbg, ubg) -> float:
     return float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0)))
 
 
+# IPOPT asks MUMPS for 10x its workspace estimate by default (mumps_mem_percent 1000), ~74 MB for SVJ's 11k KKT
+# matrix, allocated at every factorization: 50 % saves 10-20 % of each factorization (SVJ, activation dynamics:
+# 14.7-16.3 -> 12.7-13.3 ms, same iterates). When the estimate is short, IPOPT doubles it and factorizes again.
+MUMPS = {"mumps_mem_percent": 50}
 WARM_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
 
@@ -88,7 +94,11 @@ class IpoptSolver:
     iteration and still returns its last iterate; signal handling belongs to the caller (the CLI), so a
     solver can run off the main thread."""
 
-    def __init__(self, nlp: dict, lbg, ubg, options: dict, derivatives: dict | None = None, stop=None):
+    def __init__(self, nlp: dict, lbg, ubg, options: dict, derivatives: dict | None = None, stop=None,
+                 scale: np.ndarray | None = None):
+        self.scale = np.ones(nlp["x"].numel()) if scale is None else np.asarray(scale, float)
+        if scale is not None:
+            nlp, derivatives = scaled_nlp(nlp, derivatives or {}, self.scale)
         self.nlp, self.options, self.derivatives = nlp, options, derivatives or {}
         self.lbg, self.ubg = lbg, ubg
         self.stop = stop
@@ -102,6 +112,7 @@ class IpoptSolver:
                 "print_level": 0, "sb": "yes", "max_iter": self.options.get("max_iter", 3000),
                 "tol": self.options.get("tol", 1e-8), "linear_solver": self.options.get("linear_solver", "mumps"),
                 "mu_strategy": "adaptive", "constr_viol_tol": self.options.get("tol", 1e-8),
+                **(MUMPS if self.options.get("linear_solver", "mumps") == "mumps" else {}),
                 **(WARM_START if warm else {}),
             }
             solver = ca.nlpsol("iid_pin_nlp", "ipopt", self.nlp, {
@@ -121,14 +132,16 @@ class IpoptSolver:
         first push the iterate away from active bounds."""
         solver, progress = self._instance(warm, progress_every, out)
         started = time.perf_counter()
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+        d = self.scale
+        sol = solver(x0=np.asarray(x0, float) / d, lbx=np.asarray(lbx, float) / d, ubx=np.asarray(ubx, float) / d,
+                     lbg=self.lbg, ubg=self.ubg)
         wall = time.perf_counter() - started
         stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
         interrupted = progress.stop_requested
         if interrupted:
             status = "Interrupted_By_User"
-        return SolveOutcome(x=np.array(sol["x"]).ravel(), objective=float(sol["f"]), g=np.array(sol["g"]).ravel(),
+        return SolveOutcome(x=np.array(sol["x"]).ravel() * d, objective=float(sol["f"]), g=np.array(sol["g"]).ravel(),
                             status=status, success=bool(stats.get("success", False)) and not interrupted,
                             iterations=int(stats.get("iter_count", progress.iteration)), wall_time=wall,
                             interrupted=interrupted)
