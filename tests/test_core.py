@@ -21,6 +21,9 @@ def _svj(tmp_path, extra: str = "", replace: tuple = (), name: str = "variant.to
     text = SVJ.read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
     # the core's features do not depend on the muscle model: the bound form solves ~5x faster
     text = text.replace('\nactivation = "dynamics"\n', '\nactivation = "bound"\n')
+    # and unscaled: at these coarse trapezoidal meshes the scaled path finds other local optima from the
+    # straight-line guess (lumbar load -40 N m: -1.1680 fresh against -1.1809 warm)
+    text = text.replace('\nscaling = "bounds"\n', '\nscaling = "none"\n')
     for old, new in replace:
         assert old in text, old
         text = text.replace(old, new, 1)

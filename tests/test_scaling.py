@@ -18,14 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_scale_follows_the_larger_bound_and_leaves_small_variables_alone():
     lb = np.array([-2000.0, -50.0, 0.0, -np.inf, 0.15, -3.0])
     ub = np.array([2000.0, 50.0, 1.0, np.inf, 1.5, 40.0])
-    assert np.allclose(variable_scale(lb, ub), [400.0, 10.0, 1.0, 1.0, 1.0, 8.0])
+    assert np.allclose(variable_scale(lb, ub), [100.0, 2.5, 1.0, 1.0, 1.0, 2.0])
 
 
 def test_scaled_derivatives_equal_casadi_on_the_scaled_problem():
     spec = load_problem(ROOT / "problems" / "svj.toml", intervals=6)
     built = build_problem(spec)
     d = variable_scale(built.lbx, built.ubx)
-    assert d.max() > 100.0                      # accelerations: the scaling does something here
+    assert d.max() >= 100.0                     # accelerations: the scaling does something here
     nlp, ours = scaled_nlp(built.nlp, built.nlp_options, d)
     reference = build_problem(dataclasses.replace(spec, solver={**spec.solver, "compile": False}))
     auto_nlp, _ = scaled_nlp(reference.nlp, {}, d)

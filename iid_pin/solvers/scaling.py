@@ -3,15 +3,16 @@
 Our variables span five orders of magnitude (joint accelerations up to 2000 rad/s², activations in
 [0, 1]); IPOPT scales only the objective and the constraint rows, so the Newton steps of the unscaled
 problem are dominated by the large variables. With d_i = max(1, max(|lb_i|, |ub_i|) / BOUND_FRACTION)
-every bounded variable is O(1) in x~; variables already within [−5, 5] are left as they are. The
-optimum is the same, IPOPT's path to it differs: shorter for SVJ (442 → 214 iterations), longer and to
-another local optimum for SVJA (docs/problem_format.md), so it is a problem-file choice (`[solver] scaling`).
+the large variables come within about ±20 in x~; variables already within [−20, 20] are left as they
+are. The optimum is the same, IPOPT's path to it differs: shorter for SVJ (442 → 179 iterations), longer
+for SVJA (452 → 574; docs/problem_format.md), so it is a problem-file choice (`[solver] scaling`). A
+fraction of 5 (all O(1)) led SVJA and the bound-form SVJ into other local optima.
 """
 
 import casadi as ca
 import numpy as np
 
-BOUND_FRACTION = 5.0
+BOUND_FRACTION = 20.0
 
 
 def variable_scale(lbx: np.ndarray, ubx: np.ndarray) -> np.ndarray:
