@@ -316,3 +316,54 @@ def test_solve_path_does_not_import_the_builders():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+# Postures (rad) of the push-off: upright, the bundled squat, the bundled SVJ's take-off.
+INERTIA_POSTURES = [
+    dict(ankle_angle=0.0, knee_angle=0.0, hip_flexion=0.0, lumbar_extension=0.0),
+    dict(ankle_angle=0.52, knee_angle=-1.571, hip_flexion=1.74, lumbar_extension=-0.49),
+    dict(ankle_angle=-0.52, knee_angle=-0.43, hip_flexion=0.36, lumbar_extension=-0.04),
+]
+
+
+def _osim_body_in_shank(gait, posture):
+    """2D_gait.osim with both legs at ``posture``: whole-body mass, COM in the right tibia's axes relative to
+    the right ankle centre (turned into our axes by C), and the central moment of inertia about the sagittal
+    normal (OpenSim's z)."""
+    from iid_pin.model.osim_kinematics import body_poses, parent_frame
+
+    values = {}
+    for ours, theirs in (("ankle_angle", "ankle_angle"), ("knee_angle", "knee_angle"), ("hip_flexion", "hip_flexion")):
+        values[f"{theirs}_r"] = values[f"{theirs}_l"] = posture[ours]
+    values["lumbar"] = posture["lumbar_extension"]
+    poses = body_poses(gait, values)
+    bodies = [b for b in gait.bodies.values() if b.mass > 0]
+    mass = sum(b.mass for b in bodies)
+    com = sum(b.mass * (poses[b.name][:3, :3] @ b.com + poses[b.name][:3, 3]) for b in bodies) / mass
+    izz = 0.0
+    for b in bodies:
+        rot = poses[b.name][:3, :3]
+        d = rot @ b.com + poses[b.name][:3, 3] - com
+        izz += (rot @ b.inertia @ rot.T)[2, 2] + b.mass * (d[0] ** 2 + d[1] ** 2)
+    ankle = poses["tibia_r"] @ parent_frame(gait.joints["ankle_r"])
+    rel = poses["tibia_r"][:3, :3].T @ (com - ankle[:3, 3])
+    return mass, jumper.C @ rel, izz
+
+
+@pytest.mark.parametrize("posture", INERTIA_POSTURES)
+def test_lumped_body_has_the_osim_mass_distribution(svj, posture):
+    """The two-leg lumping keeps 2D_gait's whole-body mass, centre of mass (relative to the ankle, in the shank's
+    axes; sagittal components, the lateral offsets being dropped by design) and central sagittal moment of
+    inertia at any posture of both legs (2D_gait.osim's own kinematics, iid_pin.model.osim_kinematics)."""
+    from iid_pin.model.opensim import parse_osim
+
+    mass, com_osim, izz_osim = _osim_body_in_shank(parse_osim(SOURCES / "2D_gait.osim"), posture)
+    model, data = svj.pin_model, svj.pin_model.createData()
+    q = _q(svj, posture)
+    com = pin.centerOfMass(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    shank = data.oMf[model.getFrameId("shank")]
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    assert sum(i.mass for i in model.inertias) == pytest.approx(mass, abs=1e-9)
+    np.testing.assert_allclose((shank.rotation.T @ (com - shank.translation))[[0, 2]], com_osim[[0, 2]], atol=1e-9)
+    assert data.Ig.inertia[1, 1] == pytest.approx(izz_osim, rel=1e-9)
