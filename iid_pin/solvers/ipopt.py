@@ -83,7 +83,12 @@ def max_violation(g, lbg, ubg) -> float:
 # IPOPT asks MUMPS for 10x its workspace estimate by default (mumps_mem_percent 1000), ~74 MB for SVJ's 11k KKT
 # matrix, allocated at every factorization: 50 % saves 10-20 % of each factorization (SVJ, activation dynamics:
 # 14.7-16.3 -> 12.7-13.3 ms, same iterates). When the estimate is short, IPOPT doubles it and factorizes again.
+# Ordering: MUMPS picks AMF below ~10k rows and METIS above, and METIS's factor of our collocation KKT matrices
+# is the larger one: SVJ bound form N = 100, 632k entries and 28.9 Mflop against QAMD's 400k and 10.5 Mflop;
+# activation dynamics N = 200, 2.51M / 221 Mflop against 2.27M / 177 Mflop. So large systems use QAMD (6);
+# small ones keep MUMPS's AMF and their iterates (docs/formulation.md, Solver).
 MUMPS = {"mumps_mem_percent": 50}
+QAMD_FROM_ROWS = 10_000
 WARM_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
               "warm_start_mult_bound_push": 1e-6}
 
@@ -104,6 +109,10 @@ class IpoptSolver:
         self.stop = stop
         self._instances = {}
 
+    @staticmethod
+    def _mumps_options(kkt_rows: int) -> dict:
+        return {**MUMPS, **({"mumps_pivot_order": 6} if kkt_rows >= QAMD_FROM_ROWS else {})}
+
     def _instance(self, warm: bool, progress_every: int, out):
         if warm not in self._instances:
             nx, ng = self.nlp["x"].shape[0], self.nlp["g"].shape[0]
@@ -112,7 +121,7 @@ class IpoptSolver:
                 "print_level": 0, "sb": "yes", "max_iter": self.options.get("max_iter", 3000),
                 "tol": self.options.get("tol", 1e-8), "linear_solver": self.options.get("linear_solver", "mumps"),
                 "mu_strategy": "adaptive", "constr_viol_tol": self.options.get("tol", 1e-8),
-                **(MUMPS if self.options.get("linear_solver", "mumps") == "mumps" else {}),
+                **(self._mumps_options(nx + ng) if self.options.get("linear_solver", "mumps") == "mumps" else {}),
                 **(WARM_START if warm else {}),
             }
             solver = ca.nlpsol("iid_pin_nlp", "ipopt", self.nlp, {
