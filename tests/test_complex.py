@@ -283,3 +283,53 @@ def test_restart_scatter_puts_the_fresh_complex_around_the_best_vertex():
 def test_bad_complex_rf_options_raise(options, words):
     with pytest.raises(ValueError, match=re.escape(words)):
         minimize(lambda x: 0.0, [0.0, 0.0], [1.0, 1.0], None, options)
+
+
+# Multi-start: independent complexes (seeds seed, seed + 1, ...), the budget shared, the best kept
+def test_starts_are_the_runs_of_successive_seeds_and_the_best_wins():
+    """Seed 8 alone collapses into the wide basin (0.3); seed 9 finds the narrow global one. Two starts from
+    seed 8 are exactly those two runs one after the other (the second with what the first left of the
+    budget), and the answer is the better one, whichever start found it."""
+    one = {s: minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=s, budget=3000))
+           for s in (8, 9, 10)}
+    assert one[8].value == pytest.approx(0.3, abs=1e-6) and one[9].value == pytest.approx(0.0, abs=1e-6)
+    assert one[10].value == pytest.approx(0.3, abs=1e-6)
+    both = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=8, budget=6000, starts=2))
+    assert both.converged and both.status == "Converged"
+    assert both.value == one[9].value and np.array_equal(both.x, one[9].x)
+    assert both.evaluations == one[8].evaluations + one[9].evaluations <= 6000
+    np.testing.assert_array_equal(both.points, np.vstack([one[8].points, one[9].points]))
+    assert len(both.history) == len(one[8].history) + len(one[9].history)
+    # the better start first: it is kept though the second ends worse
+    rev = minimize(two_basins, [-2, -2], [2, 2], [-1, -1], ComplexOptions(seed=9, budget=6000, starts=2))
+    assert rev.value == one[9].value and np.array_equal(rev.x, one[9].x)
+    assert rev.evaluations == one[9].evaluations + one[10].evaluations
+
+
+def test_starts_share_the_budget():
+    """Each start gets an equal share of what is left: the first budget // starts, and the run never exceeds
+    the budget."""
+    result = minimize(rotated_chebyshev, [-2.0] * 7, [2.0] * 7, None, ComplexOptions(seed=0, budget=900, starts=3))
+    alone = minimize(rotated_chebyshev, [-2.0] * 7, [2.0] * 7, None, ComplexOptions(seed=0, budget=300))
+    assert alone.status == "Budget_Exhausted" and alone.evaluations == 300
+    np.testing.assert_array_equal(result.points[:300], alone.points)
+    assert result.evaluations == 900 and result.status == "Budget_Exhausted"
+    assert result.value == np.nanmin(result.point_values)
+
+
+def test_starts_stop_at_the_time_limit():
+    def slow(x):
+        time.sleep(0.005)
+        return post_office(x)
+
+    result = minimize(slow, [0.0] * 3, [42.0] * 3, [10.0] * 3, ComplexOptions(budget=5000, starts=4, time_limit=0.3))
+    assert result.status == "Time_Limit_Reached" and not result.converged and result.evaluations < 1250
+
+
+@pytest.mark.parametrize("options,words", [
+    (ComplexOptions(starts=0), "starts = 0"),
+    (ComplexOptions(starts=3, budget=10), "budget = 10 is less than starts × k = 3 × 4"),
+])
+def test_bad_starts_raise(options, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        minimize(lambda x: 0.0, [0.0, 0.0], [1.0, 1.0], None, options)

@@ -208,6 +208,10 @@ def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     (_outer("max_max", 0, "forgetting = 11.0\n"), "solver.outer.forgetting", "must be <= 10.0"),
     (_outer("max_max", 0, "restart_scatter = 0.0\n"), "solver.outer.restart_scatter", "must be in (0, 1]"),
     (_outer("max_max", 0, "restart_scatter = 1.5\n"), "solver.outer.restart_scatter", "must be <= 1.0"),
+    (_outer("max_max", 0, "starts = 0\n"), "solver.outer.starts", "must be >= 1"),
+    (_outer("max_max", 0, "starts = 1.5\n"), "solver.outer.starts", "integer"),
+    (_outer("max_max", 0, "starts = 101\n"), "solver.outer.starts", "need a budget of at least 404, got 400"),
+    (_outer("max_max", 0, "start = 2\n"), "solver.outer.start", "did you mean 'starts'"),
 ])
 def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, key, words):
     path = _write(tmp_path, "muscle_effort", outer)
@@ -222,7 +226,7 @@ def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
     """[solver.outer] randomization, forgetting and restart_scatter are the Complex method's options (read
     back from the options solve_outer hands to minimize; the run itself is stubbed)."""
     path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, "randomization = 0.3\nforgetting = 0.2\n"
-                                                                  "restart_scatter = 0.25\nrestarts = 2\n"))
+                                                                  "restart_scatter = 0.25\nrestarts = 2\nstarts = 3\n"))
     spec = load_problem(path)
     assert (spec.outer.randomization, spec.outer.forgetting, spec.outer.restart_scatter) == (0.3, 0.2, 0.25)
     seen = {}
@@ -235,6 +239,6 @@ def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         solve_outer(spec)
     o = seen["options"]
-    assert (o.randomization, o.forgetting, o.restart_scatter, o.restarts) == (0.3, 0.2, 0.25, 2)
+    assert (o.randomization, o.forgetting, o.restart_scatter, o.restarts, o.starts) == (0.3, 0.2, 0.25, 2, 3)
     default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
-    assert (default.randomization, default.forgetting, default.restart_scatter) == (0.0, 0.0, 1.0)
+    assert (default.randomization, default.forgetting, default.restart_scatter, default.starts) == (0.0, 0.0, 1.0, 1)

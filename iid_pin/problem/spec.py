@@ -78,6 +78,7 @@ class OuterSpec:
     randomization: float = 0.0   # Complex-RF (Krus and Andersson 2003): noise on new points, of the spread
     forgetting: float = 0.0      # Complex-RF: the ageing of the vertices that stay
     restart_scatter: float = 1.0  # a restart's fresh points: this fraction of each bound range around the best
+    starts: int = 1              # independent complexes (multi-start, seeds seed, seed + 1, ...), the budget shared
 
 
 @dataclass
@@ -264,6 +265,7 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     randomization = t.number("randomization", 0.0, low=0.0, high=2.0)
     forgetting = t.number("forgetting", 0.0, low=0.0, high=10.0)
     restart_scatter = t.number("restart_scatter", 1.0, high=1.0)
+    starts = t.number("starts", 1, low=1, high=1000, integer=True)
     t.finish()
     if not restart_scatter > 0:
         raise t.error("restart_scatter", f"the fraction of the bound ranges must be in (0, 1], got {restart_scatter}")
@@ -291,6 +293,9 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
         raise t.error("budget", f"the evaluation budget must be > 0, got {budget}")
     if budget < (k or 2 * n):
         raise t.error("budget", f"budget = {budget} is less than the k = {k or 2 * n} starting vertices")
+    if budget < starts * (k or 2 * n):
+        raise t.error("starts", f"starts = {starts} complexes of k = {k or 2 * n} starting vertices need a budget of at "
+                                f"least {starts * (k or 2 * n)}, got {budget}")
     if alpha <= 0:
         raise t.error("alpha", f"the reflection factor must be > 0 (Box: 1.3), got {alpha}")
     costs = [g.name for g in goals if g.mode == "cost"]
@@ -303,7 +308,7 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     if criterion == "max_max" and not any(e.element == "muscles" for e in elements):
         raise t.error("criterion", "max_max reads the muscle forces: the problem has no muscles element")
     return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers,
-                     restarts, time_limit, randomization, forgetting, restart_scatter)
+                     restarts, time_limit, randomization, forgetting, restart_scatter, starts)
 
 
 def _joint_origins(table: Table) -> dict:

@@ -6,7 +6,8 @@ Options, all off by default (then it is Box's method): Krus and Andersson's Comp
 Andersson, "Optimizing optimization for design optimization", ASME DETC 2003; J. Andersson, "Multiobjective
 optimization in engineering design", Linköping 2001) adds a random perturbation to every new point,
 proportional to the complex's spread (``randomization``), and ages the values of the vertices that stay
-(``forgetting``); ``restart_scatter`` puts a restart's fresh complex in a box around the best vertex.
+(``forgetting``); ``restart_scatter`` puts a restart's fresh complex in a box around the best vertex;
+``starts`` runs independent complexes (multi-start: seeds seed, seed + 1, ...) and keeps the best.
 
 ``fun(x)`` returns the value of a point; None, NaN or inf marks a point that violates an implicit
 constraint (in the outer loop: an inner solve that failed). The k starting vertices are evaluated together
@@ -46,6 +47,7 @@ class ComplexOptions:
     randomization: float = 0.0   # Complex-RF's R: noise of ±R/2 of the complex's spread on each new point
     forgetting: float = 0.0      # Complex-RF's γ: the values of the vertices that stay worsen each iteration
     restart_scatter: float = 1.0  # a restart's fresh points: in this fraction of each bound range around the best
+    starts: int = 1              # independent complexes (seeds seed, seed + 1, ...), the budget shared; the best wins
 
 
 @dataclass(frozen=True)
@@ -105,6 +107,10 @@ def check_options(options: ComplexOptions, lower, upper, x0=None) -> tuple[np.nd
     if not options.randomization >= 0 or not options.forgetting >= 0:
         raise ValueError(f"randomization = {options.randomization}, forgetting = {options.forgetting}: "
                          "they must be >= 0 (Krus and Andersson: 0.3 each)")
+    if options.starts < 1:
+        raise ValueError(f"starts = {options.starts}: it must be >= 1")
+    if options.budget < options.starts * k:
+        raise ValueError(f"budget = {options.budget} is less than starts × k = {options.starts} × {k} starting vertices")
     if not 0 < options.restart_scatter <= 1:
         raise ValueError(f"restart_scatter = {options.restart_scatter}: it must be in (0, 1]")
     if x0 is not None:
@@ -216,15 +222,6 @@ def _start(run: _Run, lower, upper, k: int, x0, rng, box=None) -> tuple[np.ndarr
     return vertices, values, ""
 
 
-def _incomplete(run, vertices, values, status, started) -> ComplexResult:
-    """The result of a run that never had a whole feasible complex."""
-    points = np.array(run.points).reshape(len(run.points), -1)
-    best = None if values is None or np.isnan(values).all() else int(np.nanargmin(values))
-    return ComplexResult(None if best is None else vertices[best].copy(),
-                         np.nan if best is None else float(values[best]), status, False, 0, len(run.values),
-                         [], points, np.array(run.values), time.perf_counter() - started)
-
-
 def _forgetting_rate(options: ComplexOptions, k: int) -> float:
     """Krus and Andersson's K = 1 − (α/2)^(γ/k): each iteration the vertices' ranking values rise by K times
     their spread, so a vertex that stays long enough becomes the worst whatever its value."""
@@ -282,39 +279,26 @@ def _iterate(run, vertices, values, lower, upper, options, history, progress, rn
             progress(record)
 
 
-def _best_seen(run: _Run, x, value: float) -> tuple[np.ndarray, float]:
-    """``x`` and ``value``, or the best point ever evaluated if it is better (the forgetting can drop the best
-    vertex from the complex; without it the best vertex is the best point seen)."""
-    values = np.array(run.values)
-    if np.isnan(values).all() or not np.nanmin(values) < value:
+def _best_seen(run: _Run, x, value: float, first: int = 0) -> tuple[np.ndarray, float]:
+    """``x`` and ``value``, or the best point evaluated since evaluation ``first`` (this start's) if it is
+    better (the forgetting can drop the best vertex from the complex; without it the best vertex is the best
+    point seen)."""
+    values = np.array(run.values[first:])
+    if values.size == 0 or np.isnan(values).all() or not np.nanmin(values) < value:
         return x, value
     i = int(np.nanargmin(values))
-    return run.points[i].copy(), float(values[i])
+    return run.points[first + i].copy(), float(values[i])
 
 
-def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOptions(), map_fn=map,
-             stop=None, progress=None) -> ComplexResult:
-    """Minimize ``fun`` over the box [lower, upper] and its implicit constraints by Box's Complex method.
-
-    ``x0``: a feasible starting point (Box's first vertex), else all k vertices are random. ``map_fn(fun,
-    points)`` evaluates the starting vertices (default: one after the other). ``stop``: a threading.Event
-    that ends the run between evaluations, keeping the best vertex. ``progress(iteration)`` is called after
-    every iteration with its Iteration record.
-
-    With ``options.restarts``, a converged complex is replaced by a fresh one, the best vertex and k − 1
-    new random points (Box's remedy for a complex that collapsed early, far from the optimum; within
-    ``options.restart_scatter`` of each bound range around the best vertex), until a
-    restart no longer improves the best value by more than ``value_tol``·max(1, |best|), or the restarts, the
-    budget or the time run out. The history runs on through the restarts."""
-    lower, upper, k = check_options(options, lower, upper, x0)
-    started = time.perf_counter()
-    rng = np.random.default_rng(options.seed)
-    deadline = None if options.time_limit is None else started + options.time_limit
-    run = _Run(fun, map_fn, options.budget, stop, deadline)
-    vertices, values, status = _start(run, lower, upper, k, None if x0 is None else np.asarray(x0, float), rng)
+def _one_start(run, lower, upper, k, x0, options, rng, history, progress) -> tuple:
+    """One complex from its random start (with its restarts): (best x, best value, status), or (x, value,
+    status, True) for a start that never had a whole feasible complex."""
+    first = len(run.values)
+    vertices, values, status = _start(run, lower, upper, k, x0, rng)
     if status:
-        return _incomplete(run, vertices, values, status, started)
-    history = []
+        best = None if values is None or np.isnan(values).all() else int(np.nanargmin(values))
+        return (None if best is None else vertices[best].copy(), np.nan if best is None else float(values[best]),
+                status, True)
     for restart in range(options.restarts + 1):
         history.append(Iteration(len(history), vertices.copy(), values.copy(), len(run.values),
                                  *spreads(vertices, values, lower, upper)))
@@ -322,7 +306,7 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
             progress(history[-1])
         status = _iterate(run, vertices, values, lower, upper, options, history, progress, rng)
         best = int(np.argmin(values))
-        x, value = _best_seen(run, vertices[best].copy(), float(values[best]))
+        x, value = _best_seen(run, vertices[best].copy(), float(values[best]), first)
         if restart > 0 and value >= previous - options.value_tol * max(1.0, abs(previous)):
             break                          # the fresh complex came back to the same best: accepted
         if status != CONVERGED or restart == options.restarts:
@@ -340,5 +324,47 @@ def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOption
                 x, value = fresh[best].copy(), float(fresh_values[best])
             break
         vertices, values = fresh, fresh_values
-    return ComplexResult(x, value, status, status == CONVERGED, len(history) - 1, len(run.values), history,
-                         np.array(run.points), np.array(run.values), time.perf_counter() - started)
+    return x, value, status, False
+
+
+def minimize(fun, lower, upper, x0=None, options: ComplexOptions = ComplexOptions(), map_fn=map,
+             stop=None, progress=None) -> ComplexResult:
+    """Minimize ``fun`` over the box [lower, upper] and its implicit constraints by Box's Complex method.
+
+    ``x0``: a feasible starting point (Box's first vertex), else all k vertices are random. ``map_fn(fun,
+    points)`` evaluates the starting vertices (default: one after the other). ``stop``: a threading.Event
+    that ends the run between evaluations, keeping the best vertex. ``progress(iteration)`` is called after
+    every iteration with its Iteration record.
+
+    With ``options.restarts``, a converged complex is replaced by a fresh one, the best vertex and k − 1
+    new random points (Box's remedy for a complex that collapsed early, far from the optimum; within
+    ``options.restart_scatter`` of each bound range around the best vertex), until a
+    restart no longer improves the best value by more than ``value_tol``·max(1, |best|), or the restarts, the
+    budget or the time run out. The history runs on through the restarts.
+
+    With ``options.starts`` = S > 1 (multi-start), S independent complexes run one after the other, start j
+    as the run of seed + j would (x0 its first vertex, its own Generator), each with an equal share of the
+    evaluations left ((budget − used)/(S − j): what a start that converged early leaves goes to the next);
+    the answer is the best of all, with the status of the start that found it (Interrupted or
+    Time_Limit_Reached when the run was cut short). The history runs on through the starts."""
+    lower, upper, k = check_options(options, lower, upper, x0)
+    started = time.perf_counter()
+    deadline = None if options.time_limit is None else started + options.time_limit
+    run = _Run(fun, map_fn, options.budget, stop, deadline)
+    x0 = None if x0 is None else np.asarray(x0, float)
+    history, best = [], None               # best: (x, value, status, incomplete)
+    for j in range(options.starts):
+        run.budget = len(run.values) + (options.budget - len(run.values)) // (options.starts - j)
+        found = _one_start(run, lower, upper, k, x0, options, np.random.default_rng(options.seed + j), history,
+                           progress)
+        if best is None or (found[0] is not None and (best[0] is None or found[1] < best[1])):
+            best = found
+        cut = found[2] in (INTERRUPTED, TIME_LIMIT)
+        run.budget = options.budget
+        if cut:
+            best = (*best[:2], found[2], best[3])
+            break
+    x, value, status, incomplete = best
+    return ComplexResult(x, value, status, status == CONVERGED and not incomplete, max(len(history) - 1, 0),
+                         len(run.values), history, np.array(run.points).reshape(len(run.points), -1),
+                         np.array(run.values), time.perf_counter() - started)

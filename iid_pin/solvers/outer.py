@@ -101,19 +101,20 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
                              patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
                              time_limit=o.time_limit, randomization=o.randomization, forgetting=o.forgetting,
-                             restart_scatter=o.restart_scatter)
+                             restart_scatter=o.restart_scatter, starts=o.starts)
     # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
     # design too, and hand every inner solve the single NLP's answer as its start.
     inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
     if stop is not None and stop.is_set():
         raise KeyboardInterrupt                    # Ctrl-C before anything was evaluated: nothing to keep
     k = o.k or 2 * len(o.parameters)
+    starts = "" if o.starts == 1 else f", {o.starts} independent starts"
     where = "in this process" if o.workers == 0 and client is None else \
         ("on the given Dask client" if client is not None else f"on {o.workers} Dask worker processes")
     if out is not None:
         print(f"{spec.name}: complex over {', '.join(o.parameters)}, criterion {o.criterion}"
               f"{'' if o.term is None else ' ' + o.term}, {k} vertices (evaluated {where}), "
-              f"budget {o.budget}", file=out, flush=True)
+              f"budget {o.budget}{starts}", file=out, flush=True)
     with _pool(o.workers, client, spec, None) as pool:
         evaluator = OuterEvaluator(inner, o, lower, upper, pool, stop)
         run = minimize(evaluator, lower, upper, x0, options, map_fn=evaluator.many, stop=stop,
@@ -145,7 +146,7 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
                  "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers,
                  "restarts": o.restarts, "time_limit": o.time_limit or 0.0,
                  "randomization": o.randomization, "forgetting": o.forgetting,
-                 "restart_scatter": o.restart_scatter})
+                 "restart_scatter": o.restart_scatter, "starts": o.starts})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
