@@ -333,3 +333,37 @@ def test_starts_stop_at_the_time_limit():
 def test_bad_starts_raise(options, words):
     with pytest.raises(ValueError, match=re.escape(words)):
         minimize(lambda x: 0.0, [0.0, 0.0], [1.0, 1.0], None, options)
+
+
+def test_the_method_works_in_fractions_of_the_bound_ranges():
+    """Box's moves (centroid, over-reflection, halving towards the centroid or the best) are affine, and the
+    random vertices, the bound handling and the spreads are in fractions of each bound range: the same problem
+    in other units (one variable ×1000 and shifted, like N m against rad) is the same run, point for point."""
+    scale, shift = np.array([1000.0, 1.0, 0.01, 1.0, 1.0, 1.0, 1.0]), np.array([5.0, 0.0, -1.0, 0, 0, 0, 0])
+    options = ComplexOptions(seed=2, budget=600)
+    plain = minimize(rotated_chebyshev, [-2.0] * 7, [2.0] * 7, None, options)
+    units = minimize(lambda y: rotated_chebyshev((y - shift) / scale), -2.0 * scale + shift, 2.0 * scale + shift,
+                     None, options)
+    np.testing.assert_allclose((units.points - shift) / scale, plain.points, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(units.point_values, plain.point_values, rtol=1e-9, atol=1e-12)
+    assert [h.point_spread for h in units.history] == pytest.approx([h.point_spread for h in plain.history])
+
+
+def test_line_scan_evaluates_the_segment_warm_started_in_order(monkeypatch):
+    """compare.line_scan: the criterion at evenly spaced designs from a to b, each solve warm-started from the
+    last successful one, None where a solve failed; scan_row says whether it only decreases."""
+    from iid_pin.solvers import compare, inner
+    seen = []
+
+    def fake(_inner, names, design, warm, criterion, term):
+        seen.append((design.copy(), warm))
+        value = None if abs(design[0] - 0.5) < 1e-12 else float(abs(design[0] - 0.8))
+        return inner.Evaluation(value, "ok", 1, 0.0, None if value is None else design.copy())
+
+    monkeypatch.setattr(inner, "evaluate", fake)
+    values = compare.line_scan(None, ["x", "y"], [0.0, 1.0], [1.0, 0.0], points=5)
+    np.testing.assert_allclose([d for d, _ in seen], [[0, 1], [0.25, 0.75], [0.5, 0.5], [0.75, 0.25], [1, 0]])
+    assert values[2] is None and values[:2] == pytest.approx([0.8, 0.55]) and values[3:] == pytest.approx([0.05, 0.2])
+    assert seen[0][1] is None and np.allclose(seen[3][1], [0.25, 0.75])   # warm from the last success
+    assert compare.scan_row("a", values).startswith("| a | no | 0.80000 |")
+    assert compare.scan_row("b", [0.3, 0.2, None, 0.1]).startswith("| b | yes | 0.30000 |")

@@ -211,3 +211,26 @@ def variant_table(name: str, reference: Side, bounds: dict, rows: list) -> str:
         lines.append(f"| {r.label} | {r.outer.value:.6f} | {gap:+.2e} | {r.outer.evaluations} | "
                      f"{r.outer.wall_time:.0f} | {r.outer.status} | {gaps[worst]:.3f} ({worst}) |")
     return "\n".join(lines)
+
+
+def line_scan(inner, names: list, a, b, points: int = 21, criterion: str = "max_max") -> list:
+    """The outer criterion at ``points`` designs evenly spaced on the segment from ``a`` to ``b`` (each inner
+    solve warm-started from the one before; None where it failed): one basin (it decreases towards the
+    better end) or two (it rises in between)."""
+    from iid_pin.solvers.inner import evaluate
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    warm, values = None, []
+    for t in np.linspace(0.0, 1.0, points):
+        e = evaluate(inner, names, (1.0 - t) * a + t * b, warm, criterion, None)
+        warm = e.x if e.value is not None else warm
+        values.append(e.value)
+    return values
+
+
+def scan_row(label: str, values: list) -> str:
+    """A Markdown row: the label, whether the values only decrease, their largest, and the values."""
+    finite = [v for v in values if v is not None]
+    falling = all(y <= x + 1e-9 for x, y in zip(values, values[1:]) if x is not None and y is not None)
+    return (f"| {label} | {'yes' if falling else 'no'} | {max(finite):.5f} | "
+            + " ".join("fail" if v is None else f"{v:.5f}" for v in values) + " |")
