@@ -291,8 +291,8 @@ def _best_seen(run: _Run, x, value: float, first: int = 0) -> tuple[np.ndarray, 
 
 
 def _one_start(run, lower, upper, k, x0, options, rng, history, progress) -> tuple:
-    """One complex from its random start (with its restarts): (best x, best value, status), or (x, value,
-    status, True) for a start that never had a whole feasible complex."""
+    """One complex from its random start (with its restarts): (best x, best value, status, incomplete), where
+    incomplete is True for a start that never had a whole feasible complex (x None if nothing was feasible)."""
     first = len(run.values)
     vertices, values, status = _start(run, lower, upper, k, x0, rng)
     if status:
