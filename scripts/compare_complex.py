@@ -6,8 +6,9 @@ and the single IPOPT NLP with the design free, for p = q = 2 and max-max, and pr
 Complex instead under other settings, restarts from the best vertex, another seed, more vertices
 (MAX_MAX_STUDY), against the NLP, and the NLP from 20 random designs (its local optima); `--rf-study` the
 remedies for the Complex's stall on the kinks instead (RF_STUDY: Complex-RF, restarts around the best vertex).
-`--basin-study`: where the max-max Complex ends (BASIN_STUDY: Box from seeds 0, 3, 4, 5, multi-start, and a
-Complex started halfway between the file's start and the NLP's optimum), the NLP's local optimum next to it,
+`--basin-study`: where the max-max Complex ends (BASIN_STUDY: Box from seeds 0, 3, 4, 5, multi-start, and
+Complexes started halfway and 0.9 of the way from the file's start to the NLP's optimum), the NLP's local
+optimum next to seed 0's end,
 and line scans of the outer criterion from each Complex's design to both optima (one basin or two), and
 along each design parameter through both optima.
 `--jump [--jump-budget 5000] [--time-limit 1800]`: the seed's jump optimization both ways instead
@@ -59,6 +60,8 @@ BASIN_STUDY = {
     "multi-start, 4 starts (seeds 0-3) of 1000": ["solver.outer.starts=4", "solver.outer.budget=4000"],
 }
 HALFWAY = "first vertex halfway from the file's start to the NLP's optimum"
+#: ... and one 0.9 of the way there (inside the optimum's basin: the Complex then agrees within 1 %)
+NEAR = "first vertex 0.9 of the way from the file's start to the NLP's optimum"
 #: the design parameters as problem-file keys (the first vertex of the halfway Complex)
 DESIGN_KEYS = {"M_DPtop": "parameters.M_DPtop.value", "alpha_M": "parameters.alpha_M.value"}
 
@@ -78,8 +81,9 @@ def basin_study(intervals, settings, out=sys.stdout) -> None:
     spec = load_problem(path, intervals=intervals, overrides=settings)
     names = spec.outer.parameters
     start = {p.name: p.value for p in spec.parameters if p.name in names}
-    halfway = {n: 0.5 * (start[n] + reference.design[n]) for n in names}
-    study = variants(path, {**BASIN_STUDY, HALFWAY: [*_first_vertex(halfway), "solver.outer.budget=1000"]},
+    between = {t: {n: (1 - t) * start[n] + t * reference.design[n] for n in names} for t in (0.5, 0.9)}
+    study = variants(path, {**BASIN_STUDY, HALFWAY: [*_first_vertex(between[0.5]), "solver.outer.budget=1000"],
+                            NEAR: [*_first_vertex(between[0.9]), "solver.outer.budget=1000"]},
                      intervals, settings, out=out)
     print(variant_table("max-max", reference, bounds, study), flush=True)
     nlp_spec = load_problem(path, intervals=intervals, overrides=[*settings, "solver.max_iter=1000"])
