@@ -1,5 +1,6 @@
 """IPOPT through CasADi, with progress lines, a stop request that ends a run cleanly, and the last iterate kept."""
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -115,6 +116,10 @@ class IpoptSolver:
 
     def _instance(self, warm: bool, progress_every: int, out):
         if warm not in self._instances:
+            # MUMPS calls CasADi's OpenBLAS, which reads this when IPOPT's plugin first loads: its extra threads
+            # only spin (SVJ: 4.7 s of system time per 5.6 s solve, the same wall time on a quiet machine, twice
+            # the CPU under load, as in a parallel sweep). An explicit setting is kept.
+            os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
             nx, ng = self.nlp["x"].shape[0], self.nlp["g"].shape[0]
             progress = _Progress(nx, ng, self.lbg, self.ubg, progress_every, out)
             ipopt_options = {
