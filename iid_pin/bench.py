@@ -2,10 +2,12 @@
 
 import itertools
 import math
+import os
 import time
 from pathlib import Path
 
-from iid_pin.problem.solve import solve_problem
+from iid_pin.problem.build import build_problem
+from iid_pin.problem.solve import PreparedProblem, coarse_guess, solve_problem
 from iid_pin.problem.spec import load_problem
 
 DEFAULT_PROBLEMS = ("problems/svj.toml", "problems/svja.toml")
@@ -29,6 +31,22 @@ def solve_row(problem, method: str, intervals: int, overrides=()) -> dict:
         "jump_height": result.summary.get("jump_height", float("nan")), "knee_takeoff_deg": knee,
         "status": result.status,
     }
+
+
+def fine_solve_row(problem, intervals: int, overrides=()) -> dict:
+    """Per-iteration cost of one problem's fine solve alone: solved at ``intervals`` from its coarse warm start
+    (as ``solve_problem`` does), with the IPOPT run of the fine mesh timed by itself (wall and process CPU)."""
+    spec = load_problem(problem, intervals=intervals, overrides=list(overrides))
+    _, guess = coarse_guess(spec)
+    built = build_problem(spec, guess=guess)
+    prepared = PreparedProblem(built)
+    cpu = time.process_time()
+    result = prepared.solve(warm_start=built.x0 if guess is not None else None)
+    cpu = time.process_time() - cpu
+    iterations = max(result.iterations, 1)
+    return {"N": intervals, "variables": built.nlp["x"].shape[0], "iterations": result.iterations,
+            "wall_ms": 1e3 * result.wall_time / iterations, "cpu_ms": 1e3 * cpu / iterations,
+            "objective": result.objective, "status": result.status, "load": os.getloadavg()[0]}
 
 
 def run_benchmark(problems=None, intervals=50, transcriptions=("trapezoidal", "hermite_simpson", "bspline"),

@@ -5,29 +5,12 @@ process CPU per IPOPT iteration and the least-squares exponent of ms/iteration o
 Solver)."""
 
 import argparse
-import os
-import time
+import sys
 
 import numpy as np
 
-from iid_pin.problem.build import build_problem
-from iid_pin.problem.solve import PreparedProblem, coarse_guess
-from iid_pin.problem.spec import load_problem
-
-
-def fine_solve_cost(problem, intervals: int, overrides=()) -> dict:
-    """Solve ``problem`` at ``intervals`` from its coarse warm start; time the fine IPOPT run only."""
-    spec = load_problem(problem, intervals=intervals, overrides=list(overrides))
-    _, guess = coarse_guess(spec)
-    built = build_problem(spec, guess=guess)
-    prepared = PreparedProblem(built)
-    cpu, wall = time.process_time(), time.perf_counter()
-    result = prepared.solve(warm_start=built.x0 if guess is not None else None)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    iterations = max(result.iterations, 1)
-    return {"N": intervals, "variables": built.nlp["x"].shape[0], "iterations": result.iterations,
-            "wall_ms": 1e3 * wall / iterations, "cpu_ms": 1e3 * cpu / iterations, "objective": result.objective,
-            "status": result.status, "load": os.getloadavg()[0]}
+from iid_pin.bench import fine_solve_row
+from iid_pin.errors import UserError
 
 
 if __name__ == "__main__":
@@ -39,7 +22,11 @@ if __name__ == "__main__":
     rows = []
     print(f"{'N':>5} {'vars':>6} {'iter':>5} {'ms/iter':>8} {'cpu ms':>7} {'objective':>11} {'load':>5} status")
     for n in args.intervals:
-        row = fine_solve_cost(args.problem, n, args.set)
+        try:
+            row = fine_solve_row(args.problem, n, args.set)
+        except UserError as exc:
+            print(f"per_iteration: error: {exc}", file=sys.stderr)
+            sys.exit(2)
         rows.append(row)
         print(f"{n:>5} {row['variables']:>6} {row['iterations']:>5} {row['wall_ms']:>8.1f} {row['cpu_ms']:>7.1f} "
               f"{row['objective']:>11.6f} {row['load']:>5.1f} {row['status']}", flush=True)

@@ -2,8 +2,12 @@
 
 from pathlib import Path
 
+import pytest
+
 from iid_pin.bench import mesh_convergence, run_benchmark
 from iid_pin.cli import main
+from iid_pin.problem.solve import solve_problem
+from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 SVJ = str(ROOT / "problems" / "svj.toml")
@@ -33,3 +37,19 @@ def test_mesh_convergence_changes_are_against_the_previous_mesh():
     change = 100 * (rows[1]["jump_height"] / rows[0]["jump_height"] - 1)
     assert f"| {change:+.1f} |" in lines[3] and f"| {rows[1]['knee_takeoff_deg']:.1f} |" in lines[3]
     assert -90 < rows[1]["knee_takeoff_deg"] < 0
+
+
+def test_fine_solve_row_counts_the_fine_mesh_alone():
+    """solve_problem reports coarse + fine iterations; fine_solve_row the fine IPOPT run only, same optimum."""
+    from iid_pin.bench import fine_solve_row
+    from iid_pin.problem.solve import coarse_guess
+
+    problem, sets = ROOT / "problems" / "svj.toml", ["forces.muscles.activation=bound", "solver.scaling=none"]
+    row = fine_solve_row(problem, 24, sets)
+    spec = load_problem(problem, intervals=24, overrides=sets)
+    coarse, _ = coarse_guess(spec)
+    total, _ = solve_problem(spec)
+    assert row["status"] == "Solve_Succeeded" and coarse.converged
+    assert row["iterations"] == total.iterations - coarse.iterations
+    assert row["objective"] == pytest.approx(total.objective, rel=1e-9)
+    assert row["wall_ms"] > 0 and row["variables"] > 0

@@ -91,7 +91,7 @@ class BuiltProblem:
 
 def _goal_guesses(spec: ProblemSpec) -> dict:
     """joint -> (start, end) guesses that goals give (``Goal.guess``: a goal that sets where a joint starts and
-    ends, such as crank_rotation); such joints need no [initial] posture."""
+    ends); such joints need no [initial] posture."""
     hints = {}
     for gs in spec.goals:
         hook = GOALS[gs.term].guess
@@ -252,7 +252,7 @@ def _releases_final(spec, elements) -> bool:
     reserves) the forces at T are continuous, so with Hermite–Simpson the take-off condition is met by the
     real dynamics at T. The trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and
     nothing checks the acceleration inside the interval, so the optimizer stretches h until the activations
-    can switch within it and buys take-off speed with a(T) (measured: SVJ 0.60 m with T at its 1.5 s bound)."""
+    can switch within it and buys take-off speed with a(T) (measured in docs/mesh_convergence.md)."""
     asked = any(GOALS[gs.term].releases_final_acceleration for gs in spec.goals)
     instant = any(getattr(e, "instant_forces", False) for e in elements)
     return asked and (instant or spec.method == "trapezoidal")
@@ -311,7 +311,7 @@ def _model(spec: ProblemSpec):
 
 
 def _supports(spec: ProblemSpec, model, names: list, fixed_given: dict, env_columns: list) -> list:
-    """Velocity indices of the supports: fixed coordinates of environment joints (a crank's centre and radius).
+    """Velocity indices of the supports: fixed coordinates of environment joints (e.g. a wheel's centre and radius).
     The environment's structure carries whatever generalized force they need, so their inverse-dynamics rows
     are not imposed. Every fixed value must lie within its joint's limits."""
     for name, value in fixed_given.items():
@@ -568,7 +568,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         x0[dependent_start:dependent_start + block.size] = np.clip(
             block, lbx[dependent_start:dependent_start + block.size], ubx[dependent_start:dependent_start + block.size])
     stacked = point
-    # the label names generated C functions: only identifier characters (a URDF may be called "svj.v2.urdf")
+    # the label names generated C functions: only identifier characters (a URDF may be called "model.v2.urdf")
     label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.get("compile") else None
     objective, g_expr, y_value, derivatives = lifted_derivatives(x, objective, g_lifted, y_sym, Z, stacked, label)
 

@@ -2,7 +2,7 @@
 
 The path walks tables by key and arrays of tables (``[[objective]]``) by integer index or by an
 entry's name (its ``name``, else its ``term``): ``objective.1.weight=0.01``,
-``objective.jump_height.weight=2``. Existing keys are replaced; missing keys and tables are created,
+``objective.muscle_effort.weight=2``. Existing keys are replaced; missing keys and tables are created,
 and the strict loader then rejects those it does not know. The value is TOML (``12``, ``0.6``,
 ``"text"``, ``[1, 2]``, ``{ knee = -90.0 }``); a bare word that is not TOML (``bspline``) is a string.
 """

@@ -81,13 +81,11 @@ def max_violation(g, lbg, ubg) -> float:
     return float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0)))
 
 
-# IPOPT asks MUMPS for 10x its workspace estimate by default (mumps_mem_percent 1000), ~74 MB for SVJ's 11k KKT
-# matrix, allocated at every factorization: 50 % saves 10-20 % of each factorization (SVJ, activation dynamics:
-# 14.7-16.3 -> 12.7-13.3 ms, same iterates). When the estimate is short, IPOPT doubles it and factorizes again.
-# Ordering: MUMPS picks AMF below ~10k rows and METIS above, and METIS's factor of our collocation KKT matrices
-# is the larger one: SVJ bound form N = 100, 632k entries and 28.9 Mflop against QAMD's 400k and 10.5 Mflop;
-# activation dynamics N = 200, 2.51M / 221 Mflop against 2.27M / 177 Mflop. So large systems use QAMD (6);
-# small ones keep MUMPS's AMF and their iterates (docs/formulation.md, Solver).
+# IPOPT asks MUMPS for 10x its workspace estimate by default (mumps_mem_percent 1000), allocated at every
+# factorization; 50 % saves 10-20 % of each one with the same iterates. When the estimate is short, IPOPT
+# doubles it and factorizes again. Ordering: MUMPS picks AMF below ~10k rows and METIS above, and on collocation
+# KKT matrices METIS's factor is the larger one (1.1-1.6x) and grows faster than the mesh, so large systems use
+# QAMD (6) and small ones keep MUMPS's AMF and their iterates. Measurements: docs/formulation.md, Solver.
 MUMPS = {"mumps_mem_percent": 50}
 QAMD_FROM_ROWS = 10_000
 WARM_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
@@ -117,8 +115,8 @@ class IpoptSolver:
     def _instance(self, warm: bool, progress_every: int, out):
         if warm not in self._instances:
             # MUMPS calls CasADi's OpenBLAS, which reads this when IPOPT's plugin first loads: its extra threads
-            # only spin (SVJ: 4.7 s of system time per 5.6 s solve, the same wall time on a quiet machine, twice
-            # the CPU under load, as in a parallel sweep). An explicit setting is kept.
+            # only spin (system time close to the solve's wall time; twice the CPU under load, as in a parallel
+            # sweep; docs/formulation.md, Solver). An explicit setting is kept.
             os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
             nx, ng = self.nlp["x"].shape[0], self.nlp["g"].shape[0]
             progress = _Progress(nx, ng, self.lbg, self.ubg, progress_every, out)

@@ -1,12 +1,12 @@
 """Variable scaling for IPOPT: the NLP is solved in x~ = x / d, with d from the variables' bounds.
 
-Our variables span five orders of magnitude (joint accelerations up to 2000 rad/s², activations in
-[0, 1]); IPOPT scales only the objective and the constraint rows, so the Newton steps of the unscaled
+Collocation variables span five orders of magnitude (joint accelerations bounded at 2000 rad/s², activations
+in [0, 1]); IPOPT scales only the objective and the constraint rows, so the Newton steps of the unscaled
 problem are dominated by the large variables. With d_i = max(1, max(|lb_i|, |ub_i|) / BOUND_FRACTION)
 the large variables come within about ±20 in x~; variables already within [−20, 20] are left as they
-are. The optimum is the same, IPOPT's path to it differs: shorter for SVJ (442 → 179 iterations), longer
-for SVJA (452 → 574; docs/problem_format.md), so it is a problem-file choice (`[solver] scaling`). A
-fraction of 5 (all O(1)) led SVJA and the bound-form SVJ into other local optima.
+are. The optimum is the same but IPOPT's path to it differs, shorter on some problems and longer on
+others, so it is a problem-file choice (`[solver] scaling`); a fraction of 5 (every variable O(1)) led some
+non-convex problems to other local optima (measurements: docs/problem_format.md, docs/formulation.md).
 """
 
 import casadi as ca
