@@ -6,6 +6,7 @@ import os
 import time
 from pathlib import Path
 
+from iid_pin.errors import UserError
 from iid_pin.problem.build import build_problem
 from iid_pin.problem.solve import PreparedProblem, coarse_guess, solve_problem
 from iid_pin.problem.spec import load_problem
@@ -49,17 +50,26 @@ def fine_solve_row(problem, intervals: int, overrides=()) -> dict:
             "objective": result.objective, "status": result.status, "load": os.getloadavg()[0]}
 
 
+def check_runs(problems, transcriptions, sizes, overrides=()) -> None:
+    """Load every problem × transcription × mesh size a run will solve, so that a bad problem file,
+    override, transcription or size fails (UserError) before the first solve, not hours into the run."""
+    for problem, method, intervals in itertools.product(problems, transcriptions, sizes):
+        load_problem(problem, intervals=intervals, method=method, overrides=list(overrides))
+
+
 def run_benchmark(problems=None, intervals=50, transcriptions=("trapezoidal", "hermite_simpson", "bspline"),
                   out=print, overrides=()) -> list[dict]:
     """Solve each problem × transcription once per mesh size in ``intervals`` (an int or a list; with the
     problem-file ``overrides``); print and return one row per solve. ms/iter over several sizes is the
     per-iteration scaling of docs/formulation.md, Solver."""
     sizes = [intervals] if isinstance(intervals, int) else list(intervals)
+    problems = problems or DEFAULT_PROBLEMS
+    check_runs(problems, transcriptions, sizes, overrides)
     rows = []
     header = (f"{'problem':<8} {'transcription':<16} {'N':>4} {'vars':>6} {'cons':>6} {'iter':>5} "
               f"{'build s':>8} {'solve s':>8} {'ms/iter':>8} {'objective':>10} {'T s':>6} {'h m':>6} status")
     out(header)
-    for problem, method, intervals in itertools.product(problems or DEFAULT_PROBLEMS, transcriptions, sizes):
+    for problem, method, intervals in itertools.product(problems, transcriptions, sizes):
         row = solve_row(problem, method, intervals, overrides)
         rows.append(row)
         out(f"{row['problem']:<8} {method:<16} {intervals:>4} {row['variables']:>6} {row['constraints']:>6} "
@@ -73,11 +83,15 @@ def mesh_convergence(problems=None, intervals: int = 50, transcriptions=("trapez
                      factors=(1, 2, 4), overrides=(), out=print) -> list[dict]:
     """Solve each problem × transcription at N·factor intervals and print a Markdown table of the headline
     numbers with their change against the previous mesh (the mesh-dependence check of docs/mesh_convergence.md)."""
+    if any(factor < 1 for factor in factors):
+        raise UserError(f"mesh factors must be whole numbers >= 1, got {list(factors)}", key="--factors")
+    problems = problems or DEFAULT_PROBLEMS
+    check_runs(problems, transcriptions, [intervals * factor for factor in factors], overrides)
     rows = []
     out("| problem | transcription | N | iterations | solve s | jump height m | Δ % | push-off s | Δ % "
         "| knee at take-off ° | status |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for problem, method in itertools.product(problems or DEFAULT_PROBLEMS, transcriptions):
+    for problem, method in itertools.product(problems, transcriptions):
         previous = None
         for factor in factors:
             row = solve_row(problem, method, intervals * factor, overrides)

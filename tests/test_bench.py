@@ -1,9 +1,15 @@
-"""The benchmark command: several mesh sizes in one run, problem-file overrides applied to every solve."""
+"""The benchmark command: several mesh sizes in one run, problem-file overrides applied to every solve; the
+scripts bench.py and mesh_convergence.py exit 2 with one message on bad input, before any solve."""
 
+import os
+import runpy
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from iid_pin import bench
 from iid_pin.bench import mesh_convergence, run_benchmark
 from iid_pin.cli import main
 from iid_pin.problem.solve import solve_problem
@@ -53,3 +59,62 @@ def test_fine_solve_row_counts_the_fine_mesh_alone():
     assert row["iterations"] == total.iterations - coarse.iterations
     assert row["objective"] == pytest.approx(total.objective, rel=1e-9)
     assert row["wall_ms"] > 0 and row["variables"] > 0
+
+
+SCRIPTS = ("bench", "mesh_convergence")
+
+
+def _script_main(name):
+    """The ``main(argv) -> exit code`` of scripts/<name>.py."""
+    return runpy.run_path(str(ROOT / "scripts" / f"{name}.py"))["main"]
+
+
+@pytest.fixture
+def no_solve(monkeypatch):
+    """Any solve fails the test: bad input must be refused before the first one."""
+    def solve(*args, **kwargs):
+        raise AssertionError("a solve started before the input was checked")
+    monkeypatch.setattr(bench, "solve_row", solve)
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_script_on_a_missing_problem_file_exits_2(tmp_path, name):
+    missing = tmp_path / "nowhere.toml"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"), str(missing), "-N", "4"],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(f"{name}: error: {missing}: problem file not found")
+    assert "Traceback" not in done.stderr and done.stdout == ""
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+@pytest.mark.parametrize("args,words", [
+    (["--set", "forces.muscles.activatio=bound"], ["svj.toml: [forces.muscles.activatio] unknown key",
+                                                   "did you mean 'activation'", "--set forces.muscles.activatio"]),
+    (["--set", "transcription.intervals"], ["[--set transcription.intervals] expected KEY=VALUE"]),
+    (["-N", "0"], ["[--intervals] must be >= 2"]),
+    (["--transcriptions", "trapezoidl"], ["[--transcription] unknown transcription 'trapezoidl'"]),
+])
+def test_script_bad_input_exits_2_before_any_solve(capsys, no_solve, name, args, words):
+    assert _script_main(name)([SVJ, *args]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"{name}: error: ") and captured.err.count("\n") == 1
+    assert all(w in captured.err for w in words) and "Traceback" not in captured.err
+    assert captured.out == ""
+
+
+def test_script_wrong_key_in_a_later_problem_file_stops_before_the_first_solve(tmp_path, capsys, no_solve):
+    """The second problem file's typo is found before the (valid) first one is solved."""
+    bad = tmp_path / "typo.toml"
+    text = (ROOT / "problems" / "svj.toml").read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
+    bad.write_text(text.replace("[transcription]", "[transcription]\nintervalz = 4", 1))
+    for name in SCRIPTS:
+        assert _script_main(name)([SVJ, str(bad), "-N", "4"]) == 2
+        err = capsys.readouterr().err
+        assert f"{bad}: [transcription.intervalz] unknown key" in err and "did you mean 'intervals'" in err
+
+
+def test_mesh_convergence_refuses_a_factor_below_1(capsys, no_solve):
+    assert _script_main("mesh_convergence")([SVJ, "-N", "4", "--factors", "1", "0"]) == 2
+    assert "[--factors] mesh factors must be whole numbers >= 1" in capsys.readouterr().err
