@@ -121,6 +121,29 @@ def test_environment_bodies_left_out_of_weight_and_com(tmp_path):
     assert counted.body_weight == pytest.approx(plain.body_weight + 30 * 9.81, rel=1e-3)
 
 
+def test_stored_joint_origins_move_only_the_named_environment_joint():
+    """move_stored_joints: the stored [model] joint_origins replace the joint's origin (its rotation kept);
+    text without them, or not TOML, moves nothing; a joint the model lacks names the file and key."""
+    import pinocchio as pin
+
+    from iid_pin.model.environment import move_stored_joints
+
+    model = pin.buildModelFromUrdf(str(ROOT / "urdf" / "svj.urdf"))
+    before = [pin.SE3(p) for p in model.jointPlacements]
+    for text in ("", SVJ.read_text(), "[model\nnot toml"):
+        move_stored_joints(model, text)
+        assert all(p.isApprox(b, 0.0) for p, b in zip(model.jointPlacements, before))
+    stored = '[model]\nenvironment = ["root_x_link"]\njoint_origins = { root_x = [0.25, 0.0, 0.1] }\n'
+    move_stored_joints(model, stored)
+    root_x = model.getJointId("root_x")
+    np.testing.assert_array_equal(model.jointPlacements[root_x].translation, [0.25, 0.0, 0.1])
+    np.testing.assert_array_equal(model.jointPlacements[root_x].rotation, before[root_x].rotation)
+    assert all(model.jointPlacements[j].isApprox(before[j], 0.0) for j in range(model.njoints) if j != root_x)
+    with pytest.raises(UserError) as err:
+        move_stored_joints(model, stored.replace("root_x =", "root_y ="), file="run.h5")
+    assert str(err.value).startswith("run.h5: [model.joint_origins.root_y] no joint 'root_y'")
+
+
 @pytest.mark.parametrize("extra,replace,key,words", [
     ('\n[forces.hand]\nelement = "loop_closur"\n', (), "forces.hand.element", "did you mean 'loop_closure'"),
     ('\n[[objective]]\nterm = "max_mx"\n', (), "term", "did you mean 'max_max'"),

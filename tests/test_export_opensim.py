@@ -234,6 +234,24 @@ def test_scaled_subject_scales_the_root_translations(svj, tmp_path):
                                    factor * plain.column(f"/jointset/groundPelvis/{label}"), rtol=1e-12, atol=1e-14)
 
 
+def test_moved_joint_origin_moves_the_exported_root(svj, tmp_path):
+    """A result whose problem moved an environment joint ([model] joint_origins) exports the motion on the
+    moved model. svj's root_x carries only the massless root_x_link: marked environment, its origin moved by
+    (dx, 0, dz) carries the whole jumper, so pelvis_tx and pelvis_ty shift by dx and dz, the tilt and the
+    speeds stay."""
+    result, files, _ = svj
+    sets = [*BOUND, 'model.environment=["root_x_link"]', "model.joint_origins.root_x=[0.25, 0.0, 0.1]"]
+    text = load_problem(ROOT / "problems" / "svj.toml", intervals=10, overrides=sets).text
+    write_result(tmp_path / "moved.h5", dataclasses.replace(result, problem_text=text))
+    export_opensim(tmp_path / "moved.h5", tmp_path / "out")
+    table, plain = read_sto(tmp_path / "out" / "moved_states.sto"), read_sto(files["states"])
+    for coordinate, shift in (("pelvis_tx", 0.25), ("pelvis_ty", 0.1), ("pelvis_tilt", 0.0)):
+        path = f"/jointset/groundPelvis/{coordinate}"
+        np.testing.assert_allclose(table.column(f"{path}/value") - plain.column(f"{path}/value"), shift,
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(table.column(f"{path}/speed"), plain.column(f"{path}/speed"), rtol=0, atol=1e-12)
+
+
 # ------------------------------------------------------------------ bad input
 def _err(capsys):
     err = capsys.readouterr().err

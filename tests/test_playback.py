@@ -238,6 +238,17 @@ def test_a_result_for_a_scaled_subject_is_drawn_scaled(jumper):
     assert vasti.scale[0, 1] == pytest.approx(1.5 * np.hypot(0.02, 0.18))
 
 
+def test_stored_joint_origins_move_the_drawn_bodies(jumper):
+    """The problem text a result stores moved root_x (its massless link marked environment): every body is
+    drawn shifted by the joint's new origin."""
+    urdf, result, _, scene = jumper
+    text = '[model]\nenvironment = ["root_x_link"]\njoint_origins = { root_x = [0.25, 0.0, 0.1] }\n'
+    moved = geometry.load_scene(replace(result, problem_text=text), urdf)
+    for link in ("foot", "thigh", "torso"):
+        shift = _track(moved, f"links/{link}").position - _track(scene, f"links/{link}").position
+        np.testing.assert_allclose(shift, np.tile([0.25, 0.0, 0.1], (len(shift), 1)), rtol=0, atol=1e-12)
+
+
 def test_result_of_another_model_is_rejected(jumper, tmp_path):
     urdf, result, model, _ = jumper
     wrong = replace(result, joint_names=[n.replace("knee_angle", "knee") for n in result.joint_names])

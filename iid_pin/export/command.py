@@ -19,6 +19,7 @@ from iid_pin.export.opensim_loads import external_loads_xml, loads_columns
 from iid_pin.export.opensim_states import controls_columns, states_columns
 from iid_pin.export.problem_text import contact_frames, force_tables, muscle_element
 from iid_pin.io.sto import sto_text, write_all
+from iid_pin.model.environment import move_stored_joints
 from iid_pin.model.opensim_map import read_opensim_map
 from iid_pin.result import Result
 
@@ -55,11 +56,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _load_model(result: Result, result_file: Path, model_file, say):
+    """(URDF, HumanModel, scaled OpenSim map) of the result: its model scaled to its subject, with the
+    environment joints its problem moved (``[model] joint_origins``) where the solve had them."""
     from iid_pin.model.loading import load_human
     from iid_pin.viz.geometry import result_model_file
 
     urdf = result_model_file(result, result_file, model_file, say, command="iid-pin export")
     human = load_human(urdf, subject_height=result.subject.get("height"), subject_mass=result.subject.get("mass"))
+    move_stored_joints(human.pin_model, result.problem_text, file=result_file)
     osim = read_opensim_map(urdf)
     if osim is None:
         raise UserError("the model has no <opensim> map (it names no OpenSim model: see docs/opensim.md)", file=urdf)

@@ -1,6 +1,8 @@
 """Environment bodies (crank, pedals, handle): bodies of the same Pinocchio model that are not the person,
 left out of body weight and the centre of mass."""
 
+import tomllib
+
 import numpy as np
 import pinocchio as pin
 
@@ -41,6 +43,21 @@ def move_environment_joints(model: pin.Model, origins: dict, env_joints: list, f
                             f"model.environment) can be moved here", file=file, key=f"{key}.{name}")
         placement = model.jointPlacements[jid]
         model.jointPlacements[jid] = pin.SE3(placement.rotation, np.asarray(xyz, dtype=float))
+
+
+def move_stored_joints(model: pin.Model, problem_text: str, file=None) -> None:
+    """Put the environment joints where the problem text stored in a result had them (its ``[model]
+    joint_origins``, e.g. a bike fit), in place: a viewer or an export of the result then moves the same
+    bodies the solve did. Text that is not TOML moves nothing (the stored text was checked when solved);
+    ``file`` (the result) is named in a UserError when the model lacks a stored joint or link."""
+    try:
+        table = tomllib.loads(problem_text or "").get("model", {})
+    except tomllib.TOMLDecodeError:
+        return
+    origins = table.get("joint_origins") or {}
+    if origins:
+        env = environment_joints(model, table.get("environment", []), file=file)
+        move_environment_joints(model, origins, env, file=file)
 
 
 def person_model(model: pin.Model, env_joints: list) -> pin.Model:

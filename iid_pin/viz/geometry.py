@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from iid_pin.errors import UserError
+from iid_pin.model.environment import move_stored_joints
 from iid_pin.result import Result, file_sha256
 from iid_pin.viz import style
 from iid_pin.result import muscle_ratio
@@ -160,19 +160,6 @@ def result_model_file(result: Result, result_file=None, model_file=None, say=Non
     return urdf
 
 
-def _move_stored_joints(model: pin.Model, result: Result) -> None:
-    """Environment joints the solved problem moved (``[model] joint_origins``, e.g. a bike fit) sit where
-    the solve had them."""
-    from iid_pin.model.environment import environment_joints, move_environment_joints
-    try:
-        table = tomllib.loads(result.problem_text or "").get("model", {})
-    except tomllib.TOMLDecodeError:
-        return
-    origins = table.get("joint_origins") or {}
-    if origins:
-        move_environment_joints(model, origins, environment_joints(model, table.get("environment", [])))
-
-
 def load_scene(result: Result, result_file: str | os.PathLike | None = None, *, fps: float = 30.0,
                model_file: str | os.PathLike | None = None, progress=None) -> Scene:
     """The Scene of a result read from `result_file`: finds its model (`locate_model`, or `model_file`
@@ -181,7 +168,7 @@ def load_scene(result: Result, result_file: str | os.PathLike | None = None, *, 
     urdf = result_model_file(result, result_file, model_file, say)
     say(f"model: {urdf}")
     model, muscles = load_model(urdf, result.subject)
-    _move_stored_joints(model, result)
+    move_stored_joints(model, result.problem_text, file=result_file)
     scene = build_scene(model, urdf, result, muscles=muscles, fps=fps, progress=say)
     for line in scene.warnings:
         say(f"warning: {line}")
