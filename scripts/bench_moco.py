@@ -47,7 +47,7 @@ if __name__ == "__main__":
                 rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.moco,
                                      on_our_model=args.on_our_model)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"bench_moco: error: {exc}", file=sys.stderr)
         sys.exit(2)
     print()
     print(table(rows))

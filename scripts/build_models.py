@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         _write_atomic(args.out_dir / "arm_crank.urdf", build_arm_crank_urdf(arm))
         print(f"wrote {args.out_dir / 'arm_crank.urdf'}")
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"build_models: error: {exc}", file=sys.stderr)
         return 2
     return 0
 

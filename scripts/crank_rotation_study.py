@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             save_png(plot_activity(results), out / "activity.png")
         print(f"wrote {len(results)} results and the tables to {out}/")
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"crank_rotation_study: error: {exc}", file=sys.stderr)
         return 2
     return 0 if all(r.converged for r in results.values()) else 1
 

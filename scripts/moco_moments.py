@@ -48,7 +48,7 @@ if __name__ == "__main__":
             paths = write_osim_with_our_paths(OSIM, urdf, Path(tmp) / "our_paths.osim", hosted(urdf, "patella_r"))
             with_ours = opensim_moments(opensim_muscles(paths, states), names)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"moco_moments: error: {exc}", file=sys.stderr)
         sys.exit(2)
     print("| t s | " + " | ".join(f"{c}: ours / OpenSim / OpenSim, our paths (N m)" for c in COORDINATES) + " |")
     print("|---:|" + "---:|" * len(COORDINATES))

@@ -68,5 +68,5 @@ if __name__ == "__main__":
             raise UserError("width must be > 0 and peak >= 0", key="--width/--peak")
         main(arguments)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"squat_fit_weights: error: {exc}", file=sys.stderr)
         sys.exit(2)

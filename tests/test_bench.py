@@ -93,7 +93,7 @@ def test_script_on_a_missing_problem_file_exits_2(tmp_path, name):
     (["--set", "forces.muscles.activatio=bound"], ["svj.toml: [forces.muscles.activatio] unknown key",
                                                    "did you mean 'activation'", "--set forces.muscles.activatio"]),
     (["--set", "transcription.intervals"], ["[--set transcription.intervals] expected KEY=VALUE"]),
-    (["-N", "0"], ["[--intervals] must be >= 2"]),
+    (["-N", "0"], ["[--intervals] must be >= 2, got 0"]),
     (["--transcriptions", "trapezoidl"], ["[--transcription] unknown transcription 'trapezoidl'"]),
 ])
 def test_script_bad_input_exits_2_before_any_solve(capsys, no_solve, name, args, words):

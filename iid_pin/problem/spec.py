@@ -419,7 +419,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         raise UserError(f"unknown transcription {method!r}; known: {', '.join(TRANSCRIPTIONS)}",
                         key="--transcription")
     if intervals is not None and intervals < 2:
-        raise UserError("must be >= 2", key="--intervals")
+        raise UserError(f"must be >= 2, got {intervals}", key="--intervals")
 
     dur = root.table("duration")
     d_min = dur.number("min", 0.05, low=1e-3)
