@@ -10,18 +10,21 @@ remedies for the Complex's stall on the kinks instead (RF_STUDY: Complex-RF, res
 Complexes started halfway and 0.9 of the way from the file's start to the NLP's optimum), the NLP's local
 optimum next to seed 0's end,
 and line scans of the outer criterion from each Complex's design to both optima (one basin or two), and
-along each design parameter through both optima.
+along each design parameter through both optima. `--global-study`: a global stage from the file's own start,
+without the NLP's answer (GLOBAL_STUDY: the fraction of random designs that solve, starting vertices drawn
+until feasible, multi-start over them, and the p = q = 2 Complex continued into max-max).
 `--jump [--jump-budget 5000] [--time-limit 1800]`: the seed's jump optimization both ways instead
 (problems/svj_complex.toml against svj.toml, bspline, 12 control points)."""
 
 import argparse
 import sys
+from dataclasses import replace
 
 import numpy as np
 
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers.compare import (compare, inner_gap, line_scan, multistart, multistart_table, restarts_from,
-                                     scan_row, single_nlp, table, variant_table, variants)
+from iid_pin.solvers.compare import (Variant, compare, inner_gap, line_scan, multistart, multistart_table,
+                                     restarts_from, scan_row, single_nlp, table, variant_table, variants)
 from iid_pin.solvers.inner import build_inner
 from iid_pin.tasks.jump_comparison import compare_jump, jump_table
 
@@ -109,6 +112,74 @@ def basin_study(intervals, settings, out=sys.stdout) -> None:
                   flush=True)
 
 
+#: a global stage for the max-max Complex from the file's own start, without the NLP's answer
+#: (`--global-study`): (a) starting vertices drawn until feasible, in the whole bounds or a box around the
+#: file's start (x0); (c) multi-start over such starts; (b, `continuation`) the p = q = 2 Complex first,
+#: then the max-max Complex from its best design
+FEASIBLE = ['solver.outer.initial="feasible_random"', "solver.outer.budget=1000"]
+GLOBAL_STUDY = {
+    **{f"feasible random in 0.5 of the ranges around x0 (≤ 300 draws), seed {s}": [
+        *FEASIBLE, "solver.outer.initial_scatter=0.5", "solver.outer.initial_draws=300", f"solver.outer.seed={s}"]
+       for s in range(3)},
+    **{f"feasible random in 0.25 of the ranges around x0, seed {s}": [
+        *FEASIBLE, "solver.outer.initial_scatter=0.25", f"solver.outer.seed={s}"] for s in range(3)},
+    "multi-start, 4 feasible random starts in 0.5 around x0 (seeds 0-3) of 1000": [
+        *FEASIBLE, "solver.outer.initial_scatter=0.5", "solver.outer.initial_draws=300", "solver.outer.starts=4",
+        "solver.outer.budget=4000"],
+}
+#: the continuation's stages: the p = q = 2 Complex (PROBLEMS[0]) to convergence, then max-max from its design
+CONTINUATION = {"p = q = 2": ["solver.outer.budget=1500"], "max-max": ["solver.outer.budget=1000"]}
+
+
+def feasible_fraction(path, count: int, scatter: float, seed: int, settings) -> tuple[int, float]:
+    """How many of ``count`` designs drawn uniformly in ``scatter`` of each bound range around the file's start
+    solve (cold), and the wall time of all the solves."""
+    import time
+
+    from iid_pin.solvers.complex import _draw, _scatter_box
+    from iid_pin.solvers.inner import evaluate
+
+    spec = load_problem(path, overrides=settings)
+    o = spec.outer
+    by_name = {p.name: p for p in spec.parameters}
+    lower, upper, x0 = (np.array([getattr(by_name[n], a) for n in o.parameters]) for a in ("lower", "upper", "value"))
+    box = (lower, upper) if scatter >= 1 else _scatter_box(lower, upper, x0, scatter)
+    inner, started = build_inner(spec), time.perf_counter()
+    solved = sum(evaluate(inner, o.parameters, x, None, o.criterion, o.term).value is not None
+                 for x in _draw(np.random.default_rng(seed), box, count))
+    return solved, time.perf_counter() - started
+
+
+def continuation(intervals, settings, out=sys.stdout) -> list:
+    """(b): the p = q = 2 Complex from the file's start, then the max-max Complex from its best design (both
+    Box's start, budgets CONTINUATION): the two stages as Variants (the second's label says the total)."""
+    first = variants(PROBLEMS[0], {"continuation, stage 1: p = q = 2 Complex": CONTINUATION["p = q = 2"]},
+                     intervals, settings, out=out)[0]
+    second = variants(PROBLEMS[1], {"continuation, stage 2: max-max Complex from stage 1's design": [
+        *_first_vertex(first.outer.design), *CONTINUATION["max-max"]]}, intervals, settings, out=out)[0]
+    total = replace(second.outer, evaluations=first.outer.evaluations + second.outer.evaluations,
+                    wall_time=first.outer.wall_time + second.outer.wall_time)
+    return [first, second, Variant("continuation, both stages", total)]
+
+
+def global_study(intervals, settings, out=sys.stdout) -> None:
+    """The feasible fraction of random designs, then GLOBAL_STUDY and the continuation, against the NLP."""
+    path = PROBLEMS[1]
+    for scatter in (1.0, 0.5, 0.25):
+        solved, seconds = feasible_fraction(path, FRACTION_DRAWS, scatter, 0, settings)
+        print(f"uniform designs in {scatter} of the ranges around x0: {solved} of {FRACTION_DRAWS} solve "
+              f"({seconds:.0f} s)", file=out, flush=True)
+    reference, bounds = single_nlp(path, intervals, settings)
+    rows = []
+    for label, extra in GLOBAL_STUDY.items():
+        rows += variants(path, {label: extra}, intervals, settings, out=out)
+        print(variant_table("max-max", reference, bounds, rows[-1:]), file=out, flush=True)
+    rows += continuation(intervals, settings, out)
+    print(variant_table("max-max", reference, bounds, rows), file=out, flush=True)
+
+
+#: designs drawn to measure the feasible fraction
+FRACTION_DRAWS = 100
 #: random designs the max-max NLP starts from, to map its local optima
 MULTISTARTS = 20
 STUDY_SETTINGS = ["solver.compile=true", "solver.outer.time_limit=900"]
@@ -122,6 +193,7 @@ if __name__ == "__main__":
     parser.add_argument("--max-max-study", action="store_true", help="the max-max settings of MAX_MAX_STUDY")
     parser.add_argument("--rf-study", action="store_true", help="the max-max settings of RF_STUDY")
     parser.add_argument("--basin-study", action="store_true", help="BASIN_STUDY and the line scans")
+    parser.add_argument("--global-study", action="store_true", help="the feasible fraction, GLOBAL_STUDY, continuation")
     parser.add_argument("--jump", action="store_true", help="the jump both ways (svj_complex.toml, svj.toml)")
     parser.add_argument("--jump-budget", type=int, default=None, help="the jump Complex's evaluations (file: 5000)")
     parser.add_argument("--time-limit", type=float, default=None, help="the jump Complex's wall time, s (file: 1800)")
@@ -134,6 +206,9 @@ if __name__ == "__main__":
     overrides = args.set + ([f"solver.outer.budget={args.budget}"] if args.budget else [])
     if args.basin_study:
         basin_study(args.intervals, [*STUDY_SETTINGS, *args.set])
+        sys.exit(0)
+    if args.global_study:
+        global_study(args.intervals, [*STUDY_SETTINGS, *args.set])
         sys.exit(0)
     if args.max_max_study or args.rf_study:       # the NLP's optimum, then the Complex under each setting
         settings = [*STUDY_SETTINGS, *args.set]

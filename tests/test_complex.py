@@ -367,3 +367,89 @@ def test_line_scan_evaluates_the_segment_warm_started_in_order(monkeypatch):
     assert seen[0][1] is None and np.allclose(seen[3][1], [0.25, 0.75])   # warm from the last success
     assert compare.scan_row("a", values).startswith("| a | no | 0.80000 |")
     assert compare.scan_row("b", [0.3, 0.2, None, 0.1]).startswith("| b | yes | 0.30000 |")
+
+
+# A global stage: starting vertices drawn until k are feasible (initial = "feasible_random")
+def narrow_post_office(x):
+    """The post-office problem with a second implicit constraint, x1 >= x2 + x3, that leaves 8 % of the
+    random points in the bounds feasible (the optimum (24, 12, 12) is on its boundary)."""
+    return None if x[0] < x[1] + x[2] else post_office(x)
+
+
+def _start_evaluations(result) -> int:
+    """The evaluations the starting complex took (the history's first record is taken after them)."""
+    return result.history[0].evaluations
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_feasible_random_start_draws_until_every_vertex_is_feasible(seed):
+    """Every starting vertex is x0 or one of the uniform draws, as drawn (none moved halfway), all feasible; the
+    draws are the seed's uniform stream in order, the infeasible ones counted in the evaluations. Box's start
+    from the same seed moves some vertices (they are not draws)."""
+    lower, upper, x0 = np.zeros(3), np.full(3, 42.0), np.array([10.0, 4.0, 4.0])
+    options = ComplexOptions(seed=seed, budget=3000, initial="feasible_random", initial_draws=500)
+    result = minimize(narrow_post_office, lower, upper, x0, options)
+    e = _start_evaluations(result)
+    draws = lower + np.random.default_rng(seed).random((e - 1, 3)) * (upper - lower)
+    np.testing.assert_array_equal(result.points[:e], np.vstack([x0, draws]))
+    feasible = ~np.isnan(result.point_values[:e])
+    assert feasible.sum() == 6 and feasible[-1]                 # stopped at the k-th feasible draw
+    assert np.isnan(result.point_values[:e]).sum() >= 20        # most draws violate the implicit constraints
+    np.testing.assert_array_equal(result.history[0].vertices, result.points[:e][feasible])
+    assert result.converged and result.value == pytest.approx(-3456.0, rel=1e-5)
+    box = minimize(narrow_post_office, lower, upper, x0, ComplexOptions(seed=seed, budget=3000))
+    moved = [not any(np.array_equal(v, d) for d in np.vstack([x0, draws])) for v in box.history[0].vertices]
+    assert any(moved)
+
+
+def test_feasible_random_start_same_seed_same_run():
+    lower, upper, x0 = np.zeros(3), np.full(3, 42.0), np.array([10.0, 4.0, 4.0])
+    a, b, c = (minimize(narrow_post_office, lower, upper, x0, ComplexOptions(seed=s, initial="feasible_random"))
+               for s in (4, 4, 5))
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.value == b.value and a.evaluations == b.evaluations
+    assert not np.array_equal(a.history[0].vertices, c.history[0].vertices)
+
+
+def test_feasible_random_start_falls_back_to_box_when_the_draws_run_out():
+    """With 8 draws (fewer of them feasible than k − 1), the draws are taken as they come, then the complex is
+    filled with the last infeasible draws moved halfway in, as Box's start does; it still converges."""
+    lower, upper, x0 = np.zeros(3), np.full(3, 42.0), np.array([10.0, 4.0, 4.0])
+    result = minimize(narrow_post_office, lower, upper, x0,
+                      ComplexOptions(seed=0, budget=3000, initial="feasible_random", initial_draws=8))
+    draws = lower + np.random.default_rng(0).random((8, 3)) * (upper - lower)
+    np.testing.assert_array_equal(result.points[1:9], draws)   # x0, the 8 draws, then Box's moves
+    assert (~np.isnan(result.point_values[1:9])).sum() < 5
+    assert _start_evaluations(result) > 9 and not np.isnan(result.history[0].values).any()
+    assert result.converged and result.value == pytest.approx(-3456.0, rel=1e-5)
+
+
+def test_initial_scatter_draws_the_starting_vertices_around_x0():
+    """initial_scatter = 0.2: every point of the start within ±0.1 of each range around x0 (Box's start and
+    the feasible one alike: Box's moves stay in the box, which is convex); the box is shifted inside the
+    bounds where x0 is near one."""
+    lower, upper, x0 = np.zeros(3), np.full(3, 42.0), np.array([10.0, 4.0, 4.0])
+    for initial in ("box", "feasible_random"):
+        result = minimize(narrow_post_office, lower, upper, x0,
+                          ComplexOptions(seed=1, budget=400, initial=initial, initial_scatter=0.2))
+        start = result.points[:_start_evaluations(result)]
+        assert np.all(start[:, 0] >= 10.0 - 4.2 - 1e-12) and np.all(start[:, 0] <= 10.0 + 4.2 + 1e-12)
+        assert np.all(start[:, 1:] >= 0.0) and np.all(start[:, 1:] <= 8.4 + 1e-12)   # shifted: [0, 8.4]
+        assert np.ptp(start, axis=0).min() > 1.0
+
+
+def test_feasible_random_start_with_no_feasible_draw_is_no_feasible_start():
+    result = minimize(lambda x: None, [0.0, 0.0], [1.0, 1.0], None,
+                      ComplexOptions(k=3, initial="feasible_random", initial_draws=7))
+    assert result.status == "No_Feasible_Start" and result.x is None and result.evaluations == 7
+
+
+@pytest.mark.parametrize("options,words", [
+    (ComplexOptions(initial="feasible"), "initial = 'feasible'"),
+    (ComplexOptions(initial="feasible_random", initial_draws=0), "initial_draws = 0"),
+    (ComplexOptions(initial_scatter=0.0), "initial_scatter = 0.0"),
+    (ComplexOptions(initial_scatter=1.5), "initial_scatter = 1.5"),
+])
+def test_bad_initial_options_raise(options, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        minimize(lambda x: 0.0, [0.0, 0.0], [1.0, 1.0], None, options)

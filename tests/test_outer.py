@@ -212,6 +212,16 @@ def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     (_outer("max_max", 0, "starts = 1.5\n"), "solver.outer.starts", "integer"),
     (_outer("max_max", 0, "starts = 101\n"), "solver.outer.starts", "need a budget of at least 404, got 400"),
     (_outer("max_max", 0, "start = 2\n"), "solver.outer.start", "did you mean 'starts'"),
+    (_outer("max_max", 0, 'initial = "feasible"\n'), "solver.outer.initial", "known: box, feasible_random"),
+    (_outer("max_max", 0, "initial = 1\n"), "solver.outer.initial", "must be a string"),
+    (_outer("max_max", 0, "initial_draws = 50\n"), "solver.outer.initial_draws", 'is for initial = "feasible_random"'),
+    (_outer("max_max", 0, 'initial = "feasible_random"\ninitial_draws = 0\n'), "solver.outer.initial_draws",
+     "must be >= 1"),
+    (_outer("max_max", 0, 'initial = "feasible_random"\ninitial_draws = 2.5\n'), "solver.outer.initial_draws",
+     "integer"),
+    (_outer("max_max", 0, "initial_scatter = 0.0\n"), "solver.outer.initial_scatter", "must be in (0, 1]"),
+    (_outer("max_max", 0, "initial_scatter = 1.5\n"), "solver.outer.initial_scatter", "must be <= 1.0"),
+    (_outer("max_max", 0, "initial_scater = 0.5\n"), "solver.outer.initial_scater", "did you mean 'initial_scatter'"),
 ])
 def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, key, words):
     path = _write(tmp_path, "muscle_effort", outer)
@@ -242,3 +252,24 @@ def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
     assert (o.randomization, o.forgetting, o.restart_scatter, o.restarts, o.starts) == (0.3, 0.2, 0.25, 2, 3)
     default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
     assert (default.randomization, default.forgetting, default.restart_scatter, default.starts) == (0.0, 0.0, 1.0, 1)
+
+
+def test_initial_keys_reach_the_method(tmp_path, monkeypatch):
+    """[solver.outer] initial, initial_draws and initial_scatter are the Complex method's options (read back
+    from the options solve_outer hands to minimize; the run itself is stubbed); the defaults are Box's start."""
+    path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, 'initial = "feasible_random"\n'
+                                                                  "initial_draws = 40\ninitial_scatter = 0.5\n"))
+    spec = load_problem(path)
+    seen = {}
+
+    def stub(fun, lower, upper, x0, options, **_):
+        seen["options"] = options
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("iid_pin.solvers.outer.minimize", stub)
+    with pytest.raises(KeyboardInterrupt):
+        solve_outer(spec)
+    o = seen["options"]
+    assert (o.initial, o.initial_draws, o.initial_scatter) == ("feasible_random", 40, 0.5)
+    default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
+    assert (default.initial, default.initial_draws, default.initial_scatter) == ("box", None, 1.0)

@@ -11,6 +11,7 @@ from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
 from iid_pin.problem.toml_reader import Table, check_number, read_toml, suggest
+from iid_pin.solvers.complex import INITIAL
 from iid_pin.solvers.criteria import CRITERIA
 from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
@@ -79,6 +80,9 @@ class OuterSpec:
     forgetting: float = 0.0      # Complex-RF: the ageing of the vertices that stay
     restart_scatter: float = 1.0  # a restart's fresh points: this fraction of each bound range around the best
     starts: int = 1              # independent complexes (multi-start, seeds seed, seed + 1, ...), the budget shared
+    initial: str = "box"         # the starting vertices: Box's, or "feasible_random" (drawn until k are feasible)
+    initial_draws: int | None = None   # feasible_random: random draws at most per start; None: 10 k
+    initial_scatter: float = 1.0  # the random starting vertices: this fraction of each bound range around x0
 
 
 @dataclass
@@ -266,7 +270,14 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     forgetting = t.number("forgetting", 0.0, low=0.0, high=10.0)
     restart_scatter = t.number("restart_scatter", 1.0, high=1.0)
     starts = t.number("starts", 1, low=1, high=1000, integer=True)
+    initial = t.string("initial", "box", choices=INITIAL)
+    initial_draws = t.number("initial_draws", None, low=1, high=10**6, integer=True)
+    initial_scatter = t.number("initial_scatter", 1.0, high=1.0)
     t.finish()
+    if not initial_scatter > 0:
+        raise t.error("initial_scatter", f"the fraction of the bound ranges must be in (0, 1], got {initial_scatter}")
+    if initial_draws is not None and initial != "feasible_random":
+        raise t.error("initial_draws", 'is for initial = "feasible_random" (Box\'s start draws k points)')
     if not restart_scatter > 0:
         raise t.error("restart_scatter", f"the fraction of the bound ranges must be in (0, 1], got {restart_scatter}")
     if time_limit is not None and not time_limit > 0:
@@ -308,7 +319,8 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     if criterion == "max_max" and not any(e.element == "muscles" for e in elements):
         raise t.error("criterion", "max_max reads the muscle forces: the problem has no muscles element")
     return OuterSpec(method, names, criterion, term, k, alpha, value_tol, point_tol, patience, budget, seed, workers,
-                     restarts, time_limit, randomization, forgetting, restart_scatter, starts)
+                     restarts, time_limit, randomization, forgetting, restart_scatter, starts, initial, initial_draws,
+                     initial_scatter)
 
 
 def _joint_origins(table: Table) -> dict:

@@ -8,6 +8,9 @@ optimization in engineering design", Linköping 2001) adds a random perturbation
 proportional to the complex's spread (``randomization``), and ages the values of the vertices that stay
 (``forgetting``); ``restart_scatter`` puts a restart's fresh complex in a box around the best vertex;
 ``starts`` runs independent complexes (multi-start: seeds seed, seed + 1, ...) and keeps the best.
+``initial = "feasible_random"`` draws the starting vertices until k of them are feasible (a global stage
+for problems where almost every random point violates an implicit constraint, so that Box's start pulls
+them all to x0), within ``initial_scatter`` of each bound range around x0.
 
 ``fun(x)`` returns the value of a point; None, NaN or inf marks a point that violates an implicit
 constraint (in the outer loop: an inner solve that failed). The k starting vertices are evaluated together
@@ -26,6 +29,10 @@ INSIDE = 1e-6
 #: (Guin 1968's remedy for a centroid outside a non-convex feasible region), and as many again before
 #: the method gives up ("Stalled")
 HALVINGS = 10
+
+#: how the starting vertices are found: Box's (random, the infeasible ones moved halfway towards the
+#: feasible ones) or random draws until k are feasible (then Box's for the rest)
+INITIAL = ("box", "feasible_random")
 
 CONVERGED, BUDGET, INTERRUPTED = "Converged", "Budget_Exhausted", "Interrupted_By_User"
 STALLED, NO_FEASIBLE_START, TIME_LIMIT = "Stalled", "No_Feasible_Start", "Time_Limit_Reached"
@@ -48,6 +55,9 @@ class ComplexOptions:
     forgetting: float = 0.0      # Complex-RF's γ: the values of the vertices that stay worsen each iteration
     restart_scatter: float = 1.0  # a restart's fresh points: in this fraction of each bound range around the best
     starts: int = 1              # independent complexes (seeds seed, seed + 1, ...), the budget shared; the best wins
+    initial: str = "box"         # the starting vertices: "box" (Box's) or "feasible_random" (drawn until feasible)
+    initial_draws: int | None = None   # feasible_random: random draws at most per start (None: 10 k), in the budget
+    initial_scatter: float = 1.0  # the starting vertices: in this fraction of each bound range around x0
 
 
 @dataclass(frozen=True)
@@ -113,6 +123,12 @@ def check_options(options: ComplexOptions, lower, upper, x0=None) -> tuple[np.nd
         raise ValueError(f"budget = {options.budget} is less than starts × k = {options.starts} × {k} starting vertices")
     if not 0 < options.restart_scatter <= 1:
         raise ValueError(f"restart_scatter = {options.restart_scatter}: it must be in (0, 1]")
+    if options.initial not in INITIAL:
+        raise ValueError(f"initial = {options.initial!r}: it must be one of {', '.join(INITIAL)}")
+    if options.initial_draws is not None and options.initial_draws < 1:
+        raise ValueError(f"initial_draws = {options.initial_draws}: it must be >= 1")
+    if not 0 < options.initial_scatter <= 1:
+        raise ValueError(f"initial_scatter = {options.initial_scatter}: it must be in (0, 1]")
     if x0 is not None:
         x0 = np.asarray(x0, float).ravel()
         if x0.size != n or np.any(x0 < lower) or np.any(x0 > upper):
@@ -191,16 +207,16 @@ def _scatter_box(lower, upper, x, fraction: float) -> tuple[np.ndarray, np.ndarr
     return low, low + width
 
 
-def _start(run: _Run, lower, upper, k: int, x0, rng, box=None) -> tuple[np.ndarray | None, np.ndarray | None, str]:
-    """The starting complex: x0 (if given) and random points within ``box`` (default: the bounds), those that
-    violate an implicit constraint moved halfway towards the centroid of the feasible ones, all evaluated in
-    batches."""
-    low, high = (lower, upper) if box is None else box
-    vertices = low + rng.random((k, lower.size)) * (high - low)
-    if x0 is not None:
-        vertices[0] = x0
-    values = np.array(run.many(list(vertices)))
-    tries = np.zeros(k, int)
+def _draw(rng, box, count: int) -> np.ndarray:
+    """``count`` points uniform in ``box`` (low, high)."""
+    low, high = box
+    return low + rng.random((count, low.size)) * (high - low)
+
+
+def _pull_in(run: _Run, vertices, values) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+    """Box's start: the vertices that violate an implicit constraint moved halfway towards the centroid of
+    the feasible ones (after HALVINGS, towards the best) until all are feasible, evaluated in batches."""
+    tries = np.zeros(len(values), int)
     while np.isnan(values).any():
         feasible = ~np.isnan(values)
         if not feasible.any():
@@ -220,6 +236,59 @@ def _start(run: _Run, lower, upper, k: int, x0, rng, box=None) -> tuple[np.ndarr
             vertices[i] = moved
         values[bad] = run.many([vertices[i] for i in bad])
     return vertices, values, ""
+
+
+def _start(run: _Run, lower, upper, k: int, x0, rng, box=None) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+    """Box's starting complex: x0 (if given) and random points within ``box`` (default: the bounds), those
+    that violate an implicit constraint moved halfway towards the centroid of the feasible ones."""
+    vertices = _draw(rng, (lower, upper) if box is None else box, k)
+    if x0 is not None:
+        vertices[0] = x0
+    return _pull_in(run, vertices, np.array(run.many(list(vertices))))
+
+
+def _feasible_start(run: _Run, k: int, x0, rng, box, draws: int) -> tuple:
+    """The starting complex from random draws: x0 (if given) and points drawn uniformly in ``box``, in
+    batches of as many as are still missing, until k are feasible or ``draws`` points were drawn; the
+    missing vertices are then the last infeasible draws (and, with fewer than that, new random points),
+    moved in by Box's halving (``_pull_in``)."""
+    kept, failed = [], []                  # (point, value) of the feasible ones; the infeasible points
+
+    def sort_in(points):
+        for x, value in zip(points, run.many(list(points))):
+            if np.isnan(value):
+                failed.append(x)
+            else:
+                kept.append((x, value))
+
+    if x0 is not None:
+        sort_in([np.asarray(x0, float)])
+    while len(kept) < k and draws > 0 and not _out_of_time(run):
+        batch = _draw(rng, box, min(k - len(kept), draws, run.left))
+        draws -= len(batch)
+        sort_in(batch)
+    missing = k - len(kept)
+    points, values = [x for x, _ in kept], [v for _, v in kept]
+    if missing == 0:
+        return np.array(points), np.array(values), ""
+    if _out_of_time(run):                  # cut short (budget, time, Ctrl-C): keep what was found
+        return (np.array(points), np.array(values), _out_of_time(run)) if kept else (None, None, _out_of_time(run))
+    rest = failed[max(len(failed) - missing, 0):]
+    fresh = list(_draw(rng, box, missing - len(rest)))      # too few draws failed: Box's random points
+    rest_values = [np.nan] * len(rest) + (run.many(fresh) if fresh else [])
+    return _pull_in(run, np.array(points + rest + fresh), np.array(values + rest_values))
+
+
+def _initial(run: _Run, lower, upper, k: int, x0, rng, options: ComplexOptions) -> tuple:
+    """A start's complex as ``options.initial`` says, within ``initial_scatter`` of the ranges around x0
+    (the centre of the bounds without x0)."""
+    centre = 0.5 * (lower + upper) if x0 is None else np.asarray(x0, float)
+    box = (lower, upper) if options.initial_scatter >= 1 else _scatter_box(lower, upper, centre,
+                                                                           options.initial_scatter)
+    if options.initial == "box":
+        return _start(run, lower, upper, k, x0, rng, box)
+    draws = 10 * k if options.initial_draws is None else options.initial_draws
+    return _feasible_start(run, k, x0, rng, box, draws)
 
 
 def _forgetting_rate(options: ComplexOptions, k: int) -> float:
@@ -294,7 +363,7 @@ def _one_start(run, lower, upper, k, x0, options, rng, history, progress) -> tup
     """One complex from its random start (with its restarts): (best x, best value, status, incomplete), where
     incomplete is True for a start that never had a whole feasible complex (x None if nothing was feasible)."""
     first = len(run.values)
-    vertices, values, status = _start(run, lower, upper, k, x0, rng)
+    vertices, values, status = _initial(run, lower, upper, k, x0, rng, options)
     if status:
         best = None if values is None or np.isnan(values).all() else int(np.nanargmin(values))
         return (None if best is None else vertices[best].copy(), np.nan if best is None else float(values[best]),

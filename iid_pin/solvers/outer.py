@@ -101,7 +101,8 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
                              patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
                              time_limit=o.time_limit, randomization=o.randomization, forgetting=o.forgetting,
-                             restart_scatter=o.restart_scatter, starts=o.starts)
+                             restart_scatter=o.restart_scatter, starts=o.starts, initial=o.initial,
+                             initial_draws=o.initial_draws, initial_scatter=o.initial_scatter)
     # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
     # design too, and hand every inner solve the single NLP's answer as its start.
     inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
@@ -146,13 +147,21 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
                  "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers,
                  "restarts": o.restarts, "time_limit": o.time_limit or 0.0,
                  "randomization": o.randomization, "forgetting": o.forgetting,
-                 "restart_scatter": o.restart_scatter, "starts": o.starts})
+                 "restart_scatter": o.restart_scatter, "starts": o.starts,
+                 "initial_draws": _draws(o, k), "initial_scatter": o.initial_scatter})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
              "outer_evaluations": "1"}
     return replace(best, solver=o.method, status=run.status, converged=run.converged, iterations=run.iterations,
                    wall_time=wall_time, outer=outer, summary=summary, summary_units=units)
+
+
+def _draws(o, k: int) -> int:
+    """The random draws per start of a feasible_random start, 0 for Box's start (the file's options are numbers)."""
+    if o.initial != "feasible_random":
+        return 0
+    return 10 * k if o.initial_draws is None else o.initial_draws
 
 
 def print_outer(result: Result, out=None) -> None:
