@@ -58,3 +58,46 @@ def test_variant_and_multistart_tables_report_gaps_and_basins():
     lines = multistart_table("max-max", starts).splitlines()
     assert lines[2].startswith("| 0.22880 | 2 |") and lines[3].startswith("| 0.25000 | 1 |")
     assert lines[-1] == "| failed | 1 | – |"
+
+
+def _compare_script():
+    """scripts/compare_complex.py as a module (its __main__ block not run)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compare_complex_script", ROOT / "scripts" / "compare_complex.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_global_study_settings_are_valid_problem_overrides():
+    """Every --global-study row loads on the max-max file as a feasible_random start in a box around x0."""
+    script = _compare_script()
+    for label, extra in script.GLOBAL_STUDY.items():
+        o = load_problem(ROOT / script.PROBLEMS[1], overrides=[*script.STUDY_SETTINGS, *extra]).outer
+        assert o.initial == "feasible_random" and o.initial_scatter < 1 and o.time_limit > 0, label
+        assert str(o.initial_scatter) in label and (o.starts > 1) == ("multi-start" in label), label
+
+
+def test_continuation_starts_the_max_max_complex_from_the_p2_design(monkeypatch):
+    """--global-study's continuation: stage 2 (max-max) has stage 1's (p = q = 2) best design as its first
+    vertex, and the total counts both stages' evaluations and wall times."""
+    script = _compare_script()
+    design = {"M_DPtop": 4.5, "alpha_M": -2.4, "pedal_angle_r_A1": 0.49, "pedal_angle_r_A2": 0.1,
+              "pedal_angle_r_A3": 0.01, "pedal_angle_r_B2": -0.55, "pedal_angle_r_B3": -0.11}
+    seen = []
+
+    def fake(path, settings, intervals, overrides, out=None):
+        (label, extra), = settings.items()
+        seen.append((str(path), extra))
+        if len(seen) == 2:
+            spec = load_problem(ROOT / path, overrides=extra)
+            start = {p.name: p.value for p in spec.parameters}
+            assert all(start[n] == pytest.approx(v) for n, v in design.items())
+        return [Variant(label, Side(0.18 if len(seen) == 1 else 0.23, design, 100 * len(seen), 1, 10.0 * len(seen),
+                                    "Converged"))]
+
+    monkeypatch.setattr(script, "variants", fake)
+    first, second, total = script.continuation(None, [])
+    assert [p for p, _ in seen] == list(script.PROBLEMS)
+    assert (total.outer.evaluations, total.outer.wall_time, total.outer.value) == (300, 30.0, 0.23)
