@@ -176,6 +176,25 @@ def global_study(intervals, settings, out=sys.stdout) -> None:
         print(variant_table("max-max", reference, bounds, rows[-1:]), file=out, flush=True)
     rows += continuation(intervals, settings, out)
     print(variant_table("max-max", reference, bounds, rows), file=out, flush=True)
+    basin_scans(path, intervals, settings, reference.design, rows, out)
+
+
+#: the NLP's local optimum 0.231710 next to Box seed 0's end (`--basin-study`), to the printed digits
+LOCAL_OPTIMUM = {"M_DPtop": 11.97, "alpha_M": -2.310, "pedal_angle_r_A1": 0.335, "pedal_angle_r_A2": 0.222,
+                 "pedal_angle_r_A3": 0.081, "pedal_angle_r_B2": -0.421, "pedal_angle_r_B3": -0.164}
+
+
+def basin_scans(path, intervals, settings, optimum: dict, rows: list, out=sys.stdout) -> None:
+    """Line scans of the outer criterion from each row's design to the NLP's optimum and to LOCAL_OPTIMUM."""
+    spec = load_problem(path, intervals=intervals, overrides=settings)
+    names, inner = spec.outer.parameters, build_inner(spec)
+    ends = {"NLP optimum": np.array([optimum[n] for n in names]),
+            "NLP local optimum": np.array([LOCAL_OPTIMUM[n] for n in names])}
+    print("\n| segment (21 points) | decreasing all the way | largest | criterion along it |\n|---|---|---|---|", file=out)
+    for r in rows:
+        x = np.array([r.outer.design[n] for n in names])
+        for end, y in ends.items():
+            print(scan_row(f"{r.label} -> {end}", line_scan(inner, names, x, y)), file=out, flush=True)
 
 
 #: designs drawn to measure the feasible fraction
