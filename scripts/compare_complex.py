@@ -120,7 +120,7 @@ FEASIBLE = ['solver.outer.initial="feasible_random"', "solver.outer.budget=1000"
 GLOBAL_STUDY = {
     **{f"feasible random in 0.5 of the ranges around x0 (≤ 300 draws), seed {s}": [
         *FEASIBLE, "solver.outer.initial_scatter=0.5", "solver.outer.initial_draws=300", f"solver.outer.seed={s}"]
-       for s in range(6)},
+       for s in range(12)},
     **{f"feasible random in 0.25 of the ranges around x0, seed {s}": [
         *FEASIBLE, "solver.outer.initial_scatter=0.25", f"solver.outer.seed={s}"] for s in range(3)},
     "multi-start, 4 feasible random starts in 0.5 around x0 (seeds 0-3) of 1000": [
