@@ -273,3 +273,22 @@ def test_initial_keys_reach_the_method(tmp_path, monkeypatch):
     assert (o.initial, o.initial_draws, o.initial_scatter) == ("feasible_random", 40, 0.5)
     default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
     assert (default.initial, default.initial_draws, default.initial_scatter) == ("box", None, 1.0)
+
+
+def test_feasible_random_start_through_the_outer_loop(tmp_path):
+    """initial = "feasible_random" on the arm: the first evaluations are the file's values, then the seed's
+    uniform draws in the bounds, as drawn, until the k = 4 starting vertices are feasible designs (failed
+    draws counted as failed evaluations); the result file stores the draws' limit and the scatter."""
+    path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, 'initial = "feasible_random"\ninitial_draws = 30\n'))
+    out = tmp_path / "feasible.h5"
+    assert main(["solve", str(path), "-o", str(out), "-q"]) == 0
+    h = read_result(out).outer
+    start = int(h.evaluations[0])
+    values = {p.name: p.value for p in load_problem(path).parameters}
+    x0 = [values[n] for n in h.parameter_names]
+    draws = h.lower + np.random.default_rng(0).random((start - 1, h.lower.size)) * (h.upper - h.lower)
+    np.testing.assert_array_equal(h.points[:start], np.vstack([x0, draws]))
+    feasible = ~np.isnan(h.point_values[:start])
+    assert feasible.sum() == 4 and feasible[-1] and not feasible.all()
+    np.testing.assert_array_equal(h.vertices[0], h.points[:start][feasible])
+    assert (h.options["initial_draws"], h.options["initial_scatter"]) == (30.0, 1.0)

@@ -279,6 +279,13 @@ def _feasible_start(run: _Run, k: int, x0, rng, box, draws: int) -> tuple:
     return _pull_in(run, np.array(points + rest + fresh), np.array(values + rest_values))
 
 
+def initial_draws(options: ComplexOptions, k: int) -> int:
+    """The random draws per start of a feasible_random start (default 10 k); 0 for Box's start."""
+    if options.initial != "feasible_random":
+        return 0
+    return 10 * k if options.initial_draws is None else options.initial_draws
+
+
 def _initial(run: _Run, lower, upper, k: int, x0, rng, options: ComplexOptions) -> tuple:
     """A start's complex as ``options.initial`` says, within ``initial_scatter`` of the ranges around x0
     (the centre of the bounds without x0)."""
@@ -287,8 +294,7 @@ def _initial(run: _Run, lower, upper, k: int, x0, rng, options: ComplexOptions) 
                                                                            options.initial_scatter)
     if options.initial == "box":
         return _start(run, lower, upper, k, x0, rng, box)
-    draws = 10 * k if options.initial_draws is None else options.initial_draws
-    return _feasible_start(run, k, x0, rng, box, draws)
+    return _feasible_start(run, k, x0, rng, box, initial_draws(options, k))
 
 
 def _forgetting_rate(options: ComplexOptions, k: int) -> float:

@@ -13,7 +13,7 @@ import numpy as np
 
 from iid_pin.errors import UserError
 from iid_pin.result import OuterHistory, Result
-from iid_pin.solvers.complex import ComplexOptions, minimize
+from iid_pin.solvers.complex import ComplexOptions, initial_draws, minimize
 from iid_pin.solvers.inner import Evaluation, build_inner, evaluate
 
 #: solutions kept for warm starts: the most recent successful evaluations (the complex moves locally)
@@ -127,10 +127,10 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
         raise UserError(f"no design could be evaluated: the inner solve failed at all {run.evaluations} "
                         f"designs tried ({', '.join(statuses)}); give the design parameters values at which the "
                         "problem solves", file=spec.path, key="solver.outer")
-    return _outer_result(spec, evaluator, run, lower, upper, k, time.perf_counter() - started)
+    return _outer_result(spec, evaluator, run, lower, upper, k, time.perf_counter() - started, options)
 
 
-def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
+def _outer_result(spec, evaluator, run, lower, upper, k, wall_time, options) -> Result:
     o = spec.outer
     history = run.history
     n = len(o.parameters)
@@ -148,20 +148,13 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
                  "restarts": o.restarts, "time_limit": o.time_limit or 0.0,
                  "randomization": o.randomization, "forgetting": o.forgetting,
                  "restart_scatter": o.restart_scatter, "starts": o.starts,
-                 "initial_draws": _draws(o, k), "initial_scatter": o.initial_scatter})
+                 "initial_draws": initial_draws(options, k), "initial_scatter": o.initial_scatter})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
              "outer_evaluations": "1"}
     return replace(best, solver=o.method, status=run.status, converged=run.converged, iterations=run.iterations,
                    wall_time=wall_time, outer=outer, summary=summary, summary_units=units)
-
-
-def _draws(o, k: int) -> int:
-    """The random draws per start of a feasible_random start, 0 for Box's start (the file's options are numbers)."""
-    if o.initial != "feasible_random":
-        return 0
-    return 10 * k if o.initial_draws is None else o.initial_draws
 
 
 def print_outer(result: Result, out=None) -> None:
