@@ -123,6 +123,9 @@ GLOBAL_STUDY = {
        for s in range(12)},
     **{f"feasible random in 0.25 of the ranges around x0, seed {s}": [
         *FEASIBLE, "solver.outer.initial_scatter=0.25", f"solver.outer.seed={s}"] for s in range(3)},
+    **{f"feasible random in 0.5 of the ranges around x0, k = 28 (≤ 600 draws, budget 1500), seed {s}": [
+        *FEASIBLE, "solver.outer.initial_scatter=0.5", "solver.outer.initial_draws=600", "solver.outer.k=28",
+        "solver.outer.budget=1500", f"solver.outer.seed={s}"] for s in range(5)},
     "multi-start, 4 feasible random starts in 0.5 around x0 (seeds 0-3) of 1000": [
         *FEASIBLE, "solver.outer.initial_scatter=0.5", "solver.outer.initial_draws=300", "solver.outer.starts=4",
         "solver.outer.budget=4000"],
