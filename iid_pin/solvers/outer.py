@@ -13,7 +13,7 @@ import numpy as np
 
 from iid_pin.errors import UserError
 from iid_pin.result import OuterHistory, Result
-from iid_pin.solvers.complex import ComplexOptions, minimize
+from iid_pin.solvers.complex import ComplexOptions, initial_draws, minimize
 from iid_pin.solvers.inner import Evaluation, build_inner, evaluate
 
 #: solutions kept for warm starts: the most recent successful evaluations (the complex moves locally)
@@ -101,7 +101,8 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
                              patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
                              time_limit=o.time_limit, randomization=o.randomization, forgetting=o.forgetting,
-                             restart_scatter=o.restart_scatter, starts=o.starts)
+                             restart_scatter=o.restart_scatter, starts=o.starts, initial=o.initial,
+                             initial_draws=o.initial_draws, initial_scatter=o.initial_scatter)
     # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
     # design too, and hand every inner solve the single NLP's answer as its start.
     inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
@@ -126,10 +127,10 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
         raise UserError(f"no design could be evaluated: the inner solve failed at all {run.evaluations} "
                         f"designs tried ({', '.join(statuses)}); give the design parameters values at which the "
                         "problem solves", file=spec.path, key="solver.outer")
-    return _outer_result(spec, evaluator, run, lower, upper, k, time.perf_counter() - started)
+    return _outer_result(spec, evaluator, run, lower, upper, k, time.perf_counter() - started, options)
 
 
-def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
+def _outer_result(spec, evaluator, run, lower, upper, k, wall_time, options) -> Result:
     o = spec.outer
     history = run.history
     n = len(o.parameters)
@@ -146,7 +147,8 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time) -> Result:
                  "patience": o.patience, "budget": o.budget, "seed": o.seed, "workers": o.workers,
                  "restarts": o.restarts, "time_limit": o.time_limit or 0.0,
                  "randomization": o.randomization, "forgetting": o.forgetting,
-                 "restart_scatter": o.restart_scatter, "starts": o.starts})
+                 "restart_scatter": o.restart_scatter, "starts": o.starts,
+                 "initial_draws": initial_draws(options, k), "initial_scatter": o.initial_scatter})
     best = evaluator.best.result
     summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
     units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
