@@ -232,13 +232,8 @@ def test_bad_outer_input_exits_2_naming_file_and_key(tmp_path, capsys, outer, ke
     assert not out.exists()
 
 
-def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
-    """[solver.outer] randomization, forgetting and restart_scatter are the Complex method's options (read
-    back from the options solve_outer hands to minimize; the run itself is stubbed)."""
-    path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, "randomization = 0.3\nforgetting = 0.2\n"
-                                                                  "restart_scatter = 0.25\nrestarts = 2\nstarts = 3\n"))
-    spec = load_problem(path)
-    assert (spec.outer.randomization, spec.outer.forgetting, spec.outer.restart_scatter) == (0.3, 0.2, 0.25)
+def _options_handed_to_minimize(spec, monkeypatch):
+    """The ComplexOptions solve_outer passes to the Complex method (the run itself stubbed out)."""
     seen = {}
 
     def stub(fun, lower, upper, x0, options, **_):
@@ -248,7 +243,17 @@ def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
     monkeypatch.setattr("iid_pin.solvers.outer.minimize", stub)
     with pytest.raises(KeyboardInterrupt):
         solve_outer(spec)
-    o = seen["options"]
+    return seen["options"]
+
+
+def test_complex_rf_keys_reach_the_method(tmp_path, monkeypatch):
+    """[solver.outer] randomization, forgetting and restart_scatter are the Complex method's options (read
+    back from the options solve_outer hands to minimize; the run itself is stubbed)."""
+    path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, "randomization = 0.3\nforgetting = 0.2\n"
+                                                                  "restart_scatter = 0.25\nrestarts = 2\nstarts = 3\n"))
+    spec = load_problem(path)
+    assert (spec.outer.randomization, spec.outer.forgetting, spec.outer.restart_scatter) == (0.3, 0.2, 0.25)
+    o = _options_handed_to_minimize(spec, monkeypatch)
     assert (o.randomization, o.forgetting, o.restart_scatter, o.restarts, o.starts) == (0.3, 0.2, 0.25, 2, 3)
     default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
     assert (default.randomization, default.forgetting, default.restart_scatter, default.starts) == (0.0, 0.0, 1.0, 1)
@@ -260,16 +265,7 @@ def test_initial_keys_reach_the_method(tmp_path, monkeypatch):
     path = _write(tmp_path, "muscle_effort", _outer("max_max", 0, 'initial = "feasible_random"\n'
                                                                   "initial_draws = 40\ninitial_scatter = 0.5\n"))
     spec = load_problem(path)
-    seen = {}
-
-    def stub(fun, lower, upper, x0, options, **_):
-        seen["options"] = options
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr("iid_pin.solvers.outer.minimize", stub)
-    with pytest.raises(KeyboardInterrupt):
-        solve_outer(spec)
-    o = seen["options"]
+    o = _options_handed_to_minimize(spec, monkeypatch)
     assert (o.initial, o.initial_draws, o.initial_scatter) == ("feasible_random", 40, 0.5)
     default = load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", 0), name="plain.toml")).outer
     assert (default.initial, default.initial_draws, default.initial_scatter) == ("box", None, 1.0)
