@@ -233,7 +233,7 @@ def _solved_joint(c, motion, Q, V, A, names):
 
 
 def _element_limits(lo: float, hi: float, bound) -> tuple[float, float]:
-    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a heel that only lifts)."""
+    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a joint an element lets move one way only)."""
     if bound is None:
         return lo, hi
     return (lo if bound[0] is None else max(lo, bound[0])), (hi if bound[1] is None else min(hi, bound[1]))

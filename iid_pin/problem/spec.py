@@ -274,12 +274,11 @@ def _outer(sol: Table, parameters: list, goals: list, elements: list) -> OuterSp
     initial_draws = t.number("initial_draws", None, low=1, high=10**6, integer=True)
     initial_scatter = t.number("initial_scatter", 1.0, high=1.0)
     t.finish()
-    if not initial_scatter > 0:
-        raise t.error("initial_scatter", f"the fraction of the bound ranges must be in (0, 1], got {initial_scatter}")
+    for key, fraction in (("initial_scatter", initial_scatter), ("restart_scatter", restart_scatter)):
+        if not fraction > 0:
+            raise t.error(key, f"the fraction of the bound ranges must be in (0, 1], got {fraction}")
     if initial_draws is not None and initial != "feasible_random":
         raise t.error("initial_draws", 'is for initial = "feasible_random" (Box\'s start draws k points)')
-    if not restart_scatter > 0:
-        raise t.error("restart_scatter", f"the fraction of the bound ranges must be in (0, 1], got {restart_scatter}")
     if time_limit is not None and not time_limit > 0:
         raise t.error("time_limit", f"the wall-time limit must be > 0 s, got {time_limit}")
     for name in names:
