@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.model.activation import activation_derivative
+from iid_pin.model.activation import activation_derivative, excitation_from_rate, increases_with_excitation
 from iid_pin.problem.solve import solve_problem
 from iid_pin.problem.spec import load_problem
 
@@ -62,17 +62,63 @@ def test_time_constants_at_the_extremes():
     assert float(activation_derivative(0.4, 0.4)) == 0.0
 
 
+@pytest.mark.parametrize("smoothing", [0.1, 1.0, 10.0])
+def test_excitation_is_read_back_from_the_rate(smoothing):
+    """The inverse of da/dt(a, e) in e, as the eliminated form reads excitations back."""
+    grid = np.linspace(0.0, 1.0, 41)
+    a, e = (x.ravel() for x in np.meshgrid(grid, grid))
+    rate = np.array(activation_derivative(a, e, 0.015, 0.06, smoothing)).ravel()
+    back = np.array(excitation_from_rate(a, rate, 0.015, 0.06, smoothing)).ravel()
+    np.testing.assert_allclose(back, e, atol=1e-10)
+    # a rate no excitation reaches is clipped to the nearest end
+    assert float(excitation_from_rate(0.5, 1e4)) == 1.0 and float(excitation_from_rate(0.5, -1e4)) == 0.0
+
+
+def test_rate_increases_with_excitation_only_for_a_smooth_switch():
+    """Where da/dt grows with e, 0 <= e <= 1 is da/dt between its values at e = 0 and 1 (the eliminated form)."""
+    assert increases_with_excitation(0.015, 0.060, 10.0) and increases_with_excitation(0.015, 0.060, 0.1)
+    assert not increases_with_excitation(0.015, 0.060, 30.0)
+    grid = np.linspace(0.0, 1.0, 201)
+    a, e = (x.ravel() for x in np.meshgrid(grid, grid))
+    rate = np.array(activation_derivative(a, e, 0.015, 0.060, 30.0)).ravel()
+    assert np.any(rate < np.array(activation_derivative(a, 0.0 * a, 0.015, 0.060, 30.0)).ravel() - 1e-3)
+
+
 def _problem(tmp_path, muscles: str) -> Path:
     text = (ROOT / "problems" / "svj.toml").read_text().replace("../urdf/", f"{ROOT / 'urdf'}/")
     text = text.replace('\nactivation = "dynamics"\n', "\n")     # each test says which activation it wants
+    text = text.replace('\nexcitation = "eliminated"\n', "\n")
     path = tmp_path / "svj_dynamics.toml"
     path.write_text(text.replace('element = "muscles"\n', 'element = "muscles"\n' + muscles))
     return path
 
 
-def test_solved_jump_obeys_the_activation_dynamics(tmp_path):
-    result, _ = solve_problem(load_problem(_problem(tmp_path, 'activation = "dynamics"\n'), intervals=12,
-                                           method="trapezoidal"))
+@pytest.fixture(scope="module")
+def jumps_both_forms(tmp_path_factory):
+    """SVJ (trapezoidal, 12 intervals) with excitations as controls and eliminated."""
+    out = {}
+    for form in ("variable", "eliminated"):
+        path = _problem(tmp_path_factory.mktemp(form), f'activation = "dynamics"\nexcitation = "{form}"\n')
+        out[form] = solve_problem(load_problem(path, intervals=12, method="trapezoidal"))
+    return out
+
+
+def test_eliminated_excitations_reach_the_same_optimum(jumps_both_forms):
+    (variable, built_v), (eliminated, built_e) = jumps_both_forms["variable"], jumps_both_forms["eliminated"]
+    assert variable.converged and eliminated.converged
+    assert built_e.nlp["x"].numel() == built_v.nlp["x"].numel() - 12 * variable.n_nodes   # no excitations
+    assert eliminated.objective == pytest.approx(variable.objective, rel=1e-6)
+    np.testing.assert_allclose(eliminated.outputs["muscles_activation"], variable.outputs["muscles_activation"],
+                               atol=5e-3)
+    # (the take-off node's excitation barely matters to the jump: the last trapezoidal interval releases it)
+    np.testing.assert_allclose(eliminated.outputs["muscles_excitation"][:-1],
+                               variable.outputs["muscles_excitation"][:-1], atol=5e-3)
+    np.testing.assert_allclose(eliminated.q, variable.q, atol=1e-3)
+
+
+@pytest.mark.parametrize("form", ["variable", "eliminated"])
+def test_solved_jump_obeys_the_activation_dynamics(jumps_both_forms, form):
+    result, _ = jumps_both_forms[form]
     assert result.converged, result.status
     a, e = result.outputs["muscles_activation"], result.outputs["muscles_excitation"]
     assert a.shape == e.shape == (result.n_nodes, result.n_muscles)
@@ -106,6 +152,12 @@ def test_hermite_simpson_takeoff_with_continuous_forces_is_not_an_instant(tmp_pa
     ('activation = "dynamic"\n', "", "forces.muscles.activation", "did you mean 'dynamics'"),
     ('', '[[objective]]\nterm = "muscle_effort"\nname = "e2"\nnormalize = "excitation"\n', "objective", "excitation"),
     ('activation = "dynamics"\n', '[[constraint]]\nterm = "activation_dynamics"\n', "constraint", "already"),
+    ('activation = "dynamics"\nexcitation = "eliminated"\n',
+     '[[objective]]\nterm = "muscle_effort"\nname = "e2"\nnormalize = "excitation"\n', "objective",
+     'excitation = "variable"'),
+    ('activation = "dynamics"\nexcitation = "eliminate"\n', "", "forces.muscles.excitation", "did you mean 'eliminated'"),
+    ('activation = "dynamics"\nexcitation = "eliminated"\nsmoothing = 50\n', "", "forces.muscles.excitation",
+     "does not increase with the excitation"),
 ])
 def test_bad_activation_settings_exit_2(tmp_path, capsys, muscles, extra, key, words):
     path = _problem(tmp_path, muscles)

@@ -26,8 +26,9 @@ def test_bench_rows_per_size_with_overrides():
     assert [r["intervals"] for r in rows] == [4, 6]
     assert len(lines) == 3 and all(r["iterations"] > 0 for r in rows)
     dynamics = run_benchmark([SVJ], 4, ["trapezoidal"], out=lambda line: None)
-    # activation dynamics add activation, excitation and rate variables per point: 3 x 12 muscles x 5 points
-    assert dynamics[0]["variables"] - rows[0]["variables"] == (3 - 1) * 12 * 5
+    # activation dynamics add activation and rate variables per point (svj.toml eliminates the excitations),
+    # in place of the bound form's force: 2 - 1 per muscle, 12 muscles, 5 points
+    assert dynamics[0]["variables"] - rows[0]["variables"] == (2 - 1) * 12 * 5
 
 
 def test_bench_bad_override_exits_2(capsys):

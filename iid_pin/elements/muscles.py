@@ -1,7 +1,8 @@
 """Muscles as a force element. ``activation = "bound"``: normalized forces f_i/F_i are the variables,
 0 <= f_i <= N_i(q, v) (forces may change at once unless the activation_dynamics goal limits their rate).
 ``activation = "dynamics"``: activations a_i are states driven by excitations e_i (controls, 0..1) through
-De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v). With ``passive_fiber_force`` or
+De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v); with ``excitation = "eliminated"`` the
+excitations are no variables: da/dt is held between its values at e = 0 and e = 1, and e is read back from it. With ``passive_fiber_force`` or
 ``fiber_damping`` the force at zero activation P_i(q, v) is added: P_i <= f_i <= N_i + P_i, f_i = a_i N_i + P_i."""
 
 from dataclasses import dataclass, replace
@@ -10,7 +11,8 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
-from iid_pin.model.activation import ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative
+from iid_pin.model.activation import (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative,
+                                     excitation_from_rate, increases_with_excitation)
 from iid_pin.errors import UserError
 from iid_pin.model.muscles import (TENDON_STRAIN, active_force_length, compliant_fiber_state, equilibrium_residual,
                                    fiber_state, force_velocity, passive_force, passive_force_length, path_length,
@@ -19,6 +21,7 @@ from iid_pin.problem.toml_reader import suggest
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")
+EXCITATION_FORMS = ("variable", "eliminated")
 RATE_ROW_SCALE = 0.01    # s: the activation-dynamics rows in activation per 10 ms
 MAX_FORCE_RATIO = 2.0   # eccentric force can exceed F_max (the force–velocity curve tops out near 1.8)
 PASSIVE_FORCE_RATIO = 2.0   # room above MAX_FORCE_RATIO for the passive force (bound form, f/F_max)
@@ -38,6 +41,7 @@ class Muscles:
     tendon_strain: float = TENDON_STRAIN
     kind: str = "muscle"
     damping: bool = False          # rigid tendons: add each muscle's fibre damping force
+    excitation: str = "variable"   # activation dynamics: excitations as controls, or "eliminated"
 
     @property
     def instant_forces(self) -> bool:
@@ -57,6 +61,7 @@ class Muscles:
                     "tendon_strain": table.number("tendon_strain", TENDON_STRAIN, low=1e-3, high=0.5),
                     "passive_fiber_force": table.boolean("passive_fiber_force", None),
                     "fiber_damping": table.boolean("fiber_damping", False),
+                    "excitation": table.string("excitation", "variable", choices=EXCITATION_FORMS),
                     "muscle": _muscle_overrides(table, _read_muscle_keys(table, None))}
         compliant = settings["compliant_tendon"]
         if not (isinstance(compliant, bool) or (isinstance(compliant, list) and all(isinstance(m, str) for m in compliant))):
@@ -88,8 +93,19 @@ class Muscles:
             _per_muscle(settings["activation_time"], [m.activation_time_constant for m in muscles]),
             _per_muscle(settings["deactivation_time"], [m.deactivation_time_constant for m in muscles]),
             settings["smoothing"])
+        if settings["excitation"] == "eliminated":
+            _check_eliminable(names, constants, model.problem_file, f"{key}.excitation")
         return cls(name, tuple(muscles), settings["strength"], settings["activation"], constants, compliant,
-                   settings["tendon_strain"], damping=settings["fiber_damping"])
+                   settings["tendon_strain"], damping=settings["fiber_damping"], excitation=settings["excitation"])
+
+    def excitation_output(self) -> str:
+        """The name of the excitation output, for a goal that reads it (KeyError when there is none)."""
+        if self.activation != "dynamics":
+            raise KeyError('excitations need muscles with activation = "dynamics"')
+        if self.excitation == "eliminated":
+            raise KeyError('the muscles have excitation = "eliminated" (no excitation variables for a goal to read): '
+                           'use excitation = "variable"')
+        return f"{self.name}_excitation"
 
     @property
     def zero_activation_force(self) -> bool:
@@ -127,6 +143,8 @@ class Muscles:
                       PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
                       PointVariables("activation_rate", -bound, bound, np.zeros(n),
                                      self.names)]
+            if self.excitation == "eliminated":
+                del blocks[1]
             c = len(self.compliant)
             if c:
                 # normalized tendon force F̃_T (a state) and its rate (the control), De Groote et al.'s implicit form
@@ -219,18 +237,31 @@ class Muscles:
                                    passive_force(m, lengths[i], lengthening[i], True, self.damping)
                                    for i, m in enumerate(self.muscles)])
         if self.activation == "dynamics":
-            activation, excitation = u["activation"], u["excitation"]
+            activation = u["activation"]
             force = activation * n_max + passive
             # da/dt is a variable held to De Groote's dynamics by a path constraint (in units of 0.01 s), so the
             # collocation defects stay linear in it: SVJ Hermite–Simpson N = 40/60/75 took 114/142/161
             # iterations this way against 155/180/201 with the expression inside the defects.
             rate = u["activation_rate"]
-            out_rows.append(rows("activation dynamics", RATE_ROW_SCALE * (rate - activation_derivative(
-                activation, excitation, *self.time_constants)), [f"activation rate {m}" for m in self.names],
-                0.0, 0.0))
+            if self.excitation == "eliminated":
+                # e is monotone in da/dt, so 0 <= e <= 1 is exactly da/dt between its values at e = 0 and e = 1:
+                # no excitation variables, no tanh switch in an equality (SVJ: a quarter fewer iterations)
+                zeros, ones = ca.SX.zeros(n), ca.SX.ones(n)
+                low = activation_derivative(activation, zeros, *self.time_constants)
+                high = activation_derivative(activation, ones, *self.time_constants)
+                out_rows.append(rows("activation rate bounds", RATE_ROW_SCALE * ca.vertcat(low - rate, rate - high),
+                                     [f"activation rate {m} {side}" for side in ("above e=0", "below e=1")
+                                      for m in self.names]))
+                excitation = excitation_from_rate(activation, rate, *self.time_constants)
+            else:
+                excitation = u["excitation"]
+                out_rows.append(rows("activation dynamics", RATE_ROW_SCALE * (rate - activation_derivative(
+                    activation, excitation, *self.time_constants)), [f"activation rate {m}" for m in self.names],
+                    0.0, 0.0))
             derivatives["activation"] = rate
             extra.append(PointOutput(f"{self.name}_excitation", excitation, "1", ["muscle"], (n,), self.names,
-                                     "neural excitation e_i (control)", in_nlp=True))
+                                     "neural excitation e_i (control)" if self.excitation == "variable" else
+                                     "neural excitation e_i (from a and da/dt)", in_nlp=self.excitation == "variable"))
             if self.compliant:
                 force, n_max = self._compliant(inputs, u, lengths, lengthening, force, n_max, out_rows, derivatives,
                                                extra, fibers)
@@ -323,6 +354,18 @@ def _adjusted(muscles, settings, compliant, problem_file, key) -> list:
             changes["ignore_passive_fiber_force"] = not chosen["passive_fiber_force"]
         out.append(replace(m, **changes))
     return out
+
+
+def _check_eliminable(names, constants, problem_file, key):
+    """excitation = "eliminated" is exact only where da/dt increases with e: raise for a muscle where not."""
+    activation_time, deactivation_time = (np.broadcast_to(np.asarray(t, float).ravel(), (len(names),))
+                                          for t in constants[:2])
+    for name, t_act, t_deact in zip(names, activation_time, deactivation_time):
+        if not increases_with_excitation(t_act, t_deact, constants[2]):
+            raise UserError(f"muscle {name!r}: with activation time {t_act:g} s, deactivation time {t_deact:g} s and "
+                            f"smoothing {constants[2]:g}, da/dt does not increase with the excitation everywhere, so "
+                            'the excitations cannot be eliminated: use excitation = "variable" or a smaller smoothing',
+                            file=problem_file, key=key)
 
 
 def _per_muscle(value, model_values: list):

@@ -14,9 +14,7 @@ def _muscle_ratio(ctx, params) -> ca.MX:
     if params["normalize"] not in NORMALIZATIONS:
         raise KeyError(f"normalize must be one of {', '.join(NORMALIZATIONS)}")
     if params["normalize"] == "excitation":
-        if muscles.activation != "dynamics":
-            raise KeyError('normalize = "excitation" needs muscles with activation = "dynamics"')
-        return ctx.output(f"{muscles.name}_excitation")
+        return ctx.output(muscles.excitation_output())
     if params["normalize"] == "strength":
         return ctx.output(f"{muscles.name}_activation")
     return ctx.output(f"{muscles.name}_force") / muscles.max_force[:, None]

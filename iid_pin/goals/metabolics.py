@@ -50,7 +50,7 @@ def bhargava_energy(ctx, params):
     check_bhargava(params)
     muscles = ctx.element("muscle", params.get("muscles"))
     name = muscles.name
-    excitation = ctx.output(f"{name}_excitation" if muscles.activation == "dynamics" else f"{name}_activation")
+    excitation = ctx.output(muscles.excitation_output() if muscles.activation == "dynamics" else f"{name}_activation")
     l_opt = ca.DM([m.optimal_fiber_length for m in muscles.muscles])
     K = ctx.n_points
     masses = muscle_masses(muscles.muscles, params["specific_tension"], params["density"])
