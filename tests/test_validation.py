@@ -498,3 +498,28 @@ def test_iid_pin_cli_has_validate(tmp_path, capsys):
     assert rc == 0
     rows = list(csv.DictReader((tmp_path / "r" / "validation.csv").open()))
     assert [r["quantity"] for r in rows] == ["com_velocity", "grf"]
+
+
+def test_mass_from_the_model_leaves_out_the_environment_bodies(tmp_path):
+    """A result without subject or summary mass weighs its URDF's person, not the crank and pedals."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    import pinocchio as pin
+
+    from iid_pin.validation.quantities import result_mass
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "urdf" / "cyclist.urdf").read_text()
+    # the bundled crank is massless: give it 2 kg, and each pedal 0.5 kg
+    for link, mass in (("crank_arms", 2.0), ("pedal_body_r", 0.5), ("pedal_body_l", 0.5)):
+        text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial><mass value="{mass}"/>'
+                            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
+    urdf = tmp_path / "cyclist.urdf"
+    urdf.write_text(text)
+    total = sum(inertia.mass for inertia in pin.buildModelFromUrdf(str(urdf)).inertias)
+    stored = (root / "problems" / "pedaling.toml").read_text()
+    result = SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text=stored)
+    assert result_mass(result) == pytest.approx(total - 3.0, rel=1e-12)
+    assert result_mass(SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text="")) == \
+        pytest.approx(total, rel=1e-12)

@@ -60,6 +60,16 @@ def move_stored_joints(model: pin.Model, problem_text: str, file=None) -> None:
         move_environment_joints(model, origins, env, file=file)
 
 
+def stored_environment_joints(model: pin.Model, problem_text: str) -> list:
+    """The environment joints (of ``[model] environment``) of the problem text stored in a result; none
+    when the text is not TOML or names no environment."""
+    try:
+        links = tomllib.loads(problem_text or "").get("model", {}).get("environment", [])
+    except tomllib.TOMLDecodeError:
+        return []
+    return environment_joints(model, links) if links else []
+
+
 def person_model(model: pin.Model, env_joints: list) -> pin.Model:
     """A copy whose environment bodies have no mass: its centre of mass and mass are the person's."""
     person = pin.Model(model)

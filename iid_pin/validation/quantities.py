@@ -110,7 +110,8 @@ def cumulative_integral(t, y) -> np.ndarray:
 
 
 def result_mass(result, source: str | None = None) -> float | None:
-    """Body mass of a Result: subject['mass'], a summary mass, or the total mass of its URDF model."""
+    """Body mass of a Result: subject['mass'], a summary mass, or the mass of its URDF model without the
+    environment bodies its stored problem names (a crank is not the person)."""
     subject = getattr(result, "subject", None) or {}
     if subject.get("mass"):
         return float(subject["mass"])
@@ -126,10 +127,13 @@ def result_mass(result, source: str | None = None) -> float | None:
         try:
             import pinocchio as pin
 
+            from iid_pin.model.environment import stored_environment_joints
+
             model = pin.buildModelFromUrdf(str(path))
-            return float(sum(inertia.mass for inertia in model.inertias))
-        except Exception:  # an unreadable model: the caller asks for --mass
+            environment = set(stored_environment_joints(model, getattr(result, "problem_text", "")))
+        except Exception:  # an unreadable model or stored problem: the caller asks for --mass
             return None
+        return float(sum(model.inertias[j].mass for j in range(model.njoints) if j not in environment))
     return None
 
 
