@@ -2,8 +2,9 @@
 0 <= f_i <= N_i(q, v) (forces may change at once unless the activation_dynamics goal limits their rate).
 ``activation = "dynamics"``: activations a_i are states driven by excitations e_i (controls, 0..1) through
 De Groote et al.'s first-order dynamics, and f_i = a_i N_i(q, v); with ``excitation = "eliminated"`` the
-excitations are no variables: da/dt is held between its values at e = 0 and e = 1, and e is read back from it. With ``passive_fiber_force`` or
-``fiber_damping`` the force at zero activation P_i(q, v) is added: P_i <= f_i <= N_i + P_i, f_i = a_i N_i + P_i."""
+excitations are no variables: da/dt is held between its values at e = 0 and e = 1, and e is read back from
+it. With ``passive_fiber_force`` or ``fiber_damping`` the force at zero activation P_i(q, v) is added:
+P_i <= f_i <= N_i + P_i, f_i = a_i N_i + P_i."""
 
 from dataclasses import dataclass, replace
 
@@ -244,7 +245,7 @@ class Muscles:
             # iterations this way against 155/180/201 with the expression inside the defects.
             rate = u["activation_rate"]
             if self.excitation == "eliminated":
-                # e is monotone in da/dt, so 0 <= e <= 1 is exactly da/dt between its values at e = 0 and e = 1:
+                # da/dt increases with e, so 0 <= e <= 1 is exactly da/dt between its values at e = 0 and e = 1:
                 # no excitation variables, no tanh switch in an equality (SVJ: a quarter fewer iterations)
                 zeros, ones = ca.SX.zeros(n), ca.SX.ones(n)
                 low = activation_derivative(activation, zeros, *self.time_constants)

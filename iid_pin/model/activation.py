@@ -47,7 +47,7 @@ def increases_with_excitation(activation_time=ACTIVATION_TIME, deactivation_time
                               smoothing=SMOOTHING, points: int = 201) -> bool:
     """Whether da/dt grows with e at every activation (checked on a grid): then 0 <= e <= 1 is the same as
     da/dt between its values at e = 0 and e = 1. True for OpenSim's smoothing of 10 and below; a much
-    sharper switch (30 and above with the default time constants) dips between the two."""
+    sharper switch (20 and above with the default time constants) dips between the two."""
     grid = np.linspace(0.0, 1.0, points)
     a, e = (ca.DM(x.ravel()) for x in np.meshgrid(grid, grid))
     rate = np.array(activation_derivative(a, e, activation_time, deactivation_time, smoothing)).reshape(points, points)
