@@ -146,7 +146,7 @@ def feasible_fraction(path, count: int, scatter: float, seed: int, settings) -> 
     o = spec.outer
     by_name = {p.name: p for p in spec.parameters}
     lower, upper, x0 = (np.array([getattr(by_name[n], a) for n in o.parameters]) for a in ("lower", "upper", "value"))
-    box = (lower, upper) if scatter >= 1 else _scatter_box(lower, upper, x0, scatter)
+    box = _scatter_box(lower, upper, x0, scatter)
     inner, started = build_inner(spec), time.perf_counter()
     solved = sum(evaluate(inner, o.parameters, x, None, o.criterion, o.term).value is not None
                  for x in _draw(np.random.default_rng(seed), box, count))

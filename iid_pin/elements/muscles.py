@@ -140,12 +140,10 @@ class Muscles:
             return []
         if self.activation == "dynamics":
             bound = self._rate_bound
+            excitation = [] if self.excitation == "eliminated" else [
+                PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names)]
             blocks = [PointVariables("activation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
-                      PointVariables("excitation", np.zeros(n), np.ones(n), np.full(n, 0.05), self.names),
-                      PointVariables("activation_rate", -bound, bound, np.zeros(n),
-                                     self.names)]
-            if self.excitation == "eliminated":
-                del blocks[1]
+                      *excitation, PointVariables("activation_rate", -bound, bound, np.zeros(n), self.names)]
             c = len(self.compliant)
             if c:
                 # normalized tendon force F̃_T (a state) and its rate (the control), De Groote et al.'s implicit form

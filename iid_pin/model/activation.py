@@ -38,7 +38,8 @@ def excitation_from_rate(activation, rate, activation_time=ACTIVATION_TIME, deac
         residual = rate_factor * (e - activation) - rate
         low, high = ca.if_else(residual < 0, e, low), ca.if_else(residual < 0, high, e)
         d_switch = 2.0 * smoothing * (0.25 - switch ** 2)
-        slope = rate_factor + (e - activation) * d_switch * (1.0 / (activation_time * factor) - factor / deactivation_time)
+        factor_change = 1.0 / (activation_time * factor) - factor / deactivation_time
+        slope = rate_factor + (e - activation) * d_switch * factor_change
         e = e - residual / slope
     return ca.fmin(ca.fmax(e, 0.0), 1.0)
 

@@ -233,7 +233,8 @@ def _solved_joint(c, motion, Q, V, A, names):
 
 
 def _element_limits(lo: float, hi: float, bound) -> tuple[float, float]:
-    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a joint an element lets move one way only)."""
+    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a joint an element lets
+    move one way only)."""
     if bound is None:
         return lo, hi
     return (lo if bound[0] is None else max(lo, bound[0])), (hi if bound[1] is None else min(hi, bound[1]))
@@ -248,11 +249,11 @@ def _limits(model, i) -> tuple[float, float]:
 def _releases_final(spec, elements) -> bool:
     """Whether the final point is an instant (see collocation.py): a goal (take-off) asks for it, and some
     actuator's forces may change at once there (an element with ``instant_forces``; elements without the
-    attribute are not actuators). With force dynamics everywhere (muscle activation dynamics, no
-    reserves) the forces at T are continuous, so with Hermite–Simpson the take-off condition is met by the
-    real dynamics at T. The trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and
-    nothing checks the acceleration inside the interval, so the optimizer stretches h until the activations
-    can switch within it and buys take-off speed with a(T) (measured in docs/mesh_convergence.md)."""
+    attribute are not actuators). With force dynamics everywhere (every actuator's force a state) the forces
+    at T are continuous, so with Hermite–Simpson the final condition is met by the real dynamics at T. The
+    trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and nothing checks the
+    acceleration inside the interval, so the optimizer stretches h until the force states can switch within
+    it and buys final speed with a(T) (measured in docs/mesh_convergence.md)."""
     asked = any(GOALS[gs.term].releases_final_acceleration for gs in spec.goals)
     instant = any(getattr(e, "instant_forces", False) for e in elements)
     return asked and (instant or spec.method == "trapezoidal")
@@ -358,7 +359,7 @@ def _point_blocks(pm, traj, names, requested_sizes, sizes, y_sym, supports=()) -
 
 
 def _state_blocks(pm, element_vars, requested: dict, traj, T) -> list:
-    """Collocation defects of the element states (e.g. muscle activations), in the goals' output symbols."""
+    """Collocation defects of the element states (e.g. activations), in the goals' output symbols."""
     blocks = []
     variables = {(name, b.name): (b, symbol) for (name, b), symbol in zip(pm.variables, element_vars)}
     for element, block, derivative in pm.states:

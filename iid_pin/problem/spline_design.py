@@ -56,8 +56,8 @@ def control_parameters(spec, start: float | None, held: bool, end: float | None,
 
 
 def check_bounds(spec, joint_lower: float, joint_upper: float, element_lower: float | None, file):
-    """The design bounds within the joint's limits (and an element's bound, e.g. one that lets the joint move one way only):
-    a UserError naming ``[coordinates.NAME.bounds]`` otherwise."""
+    """The design bounds within the joint's limits (and an element's bound, e.g. one that lets the joint move
+    one way only): a UserError naming ``[coordinates.NAME.bounds]`` otherwise."""
     lo, hi = spec.bounds
     floor = joint_lower if element_lower is None else max(joint_lower, element_lower)
     if lo < floor - 1e-9 or hi > joint_upper + 1e-9:

@@ -201,7 +201,10 @@ def _retreat(x, centroid, best, tries: int):
 
 
 def _scatter_box(lower, upper, x, fraction: float) -> tuple[np.ndarray, np.ndarray]:
-    """A box of ``fraction`` of each bound range centred on ``x``, shifted to lie within the bounds."""
+    """A box of ``fraction`` of each bound range centred on ``x``, shifted to lie within the bounds (the bounds
+    themselves for a fraction of 1)."""
+    if fraction >= 1:
+        return lower, upper
     width = fraction * (upper - lower)
     low = np.clip(x - 0.5 * width, lower, upper - width)
     return low, low + width
@@ -290,8 +293,7 @@ def _initial(run: _Run, lower, upper, k: int, x0, rng, options: ComplexOptions) 
     """A start's complex as ``options.initial`` says, within ``initial_scatter`` of the ranges around x0
     (the centre of the bounds without x0)."""
     centre = 0.5 * (lower + upper) if x0 is None else np.asarray(x0, float)
-    box = (lower, upper) if options.initial_scatter >= 1 else _scatter_box(lower, upper, centre,
-                                                                           options.initial_scatter)
+    box = _scatter_box(lower, upper, centre, options.initial_scatter)
     if options.initial == "box":
         return _start(run, lower, upper, k, x0, rng, box)
     return _feasible_start(run, k, x0, rng, box, initial_draws(options, k))
@@ -390,7 +392,7 @@ def _one_start(run, lower, upper, k, x0, options, rng, history, progress) -> tup
         if run.left < k:
             status = BUDGET                # not enough evaluations left for a fresh complex
             break
-        box = None if options.restart_scatter >= 1 else _scatter_box(lower, upper, x, options.restart_scatter)
+        box = _scatter_box(lower, upper, x, options.restart_scatter)
         fresh, fresh_values, start_status = _start(run, lower, upper, k, x, rng, box)
         if start_status:                   # no whole fresh complex (budget, time, Ctrl-C): keep the best seen
             status = start_status

@@ -7,7 +7,7 @@ import contextlib
 import sys
 import time
 from collections import deque
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -98,11 +98,7 @@ def solve_outer(spec, out=None, stop=None, client=None) -> Result:
     lower = np.array([by_name[n].lower for n in o.parameters])
     upper = np.array([by_name[n].upper for n in o.parameters])
     x0 = np.array([by_name[n].value for n in o.parameters])
-    options = ComplexOptions(k=o.k, alpha=o.alpha, value_tol=o.value_tol, point_tol=o.point_tol,
-                             patience=o.patience, budget=o.budget, seed=o.seed, restarts=o.restarts,
-                             time_limit=o.time_limit, randomization=o.randomization, forgetting=o.forgetting,
-                             restart_scatter=o.restart_scatter, starts=o.starts, initial=o.initial,
-                             initial_draws=o.initial_draws, initial_scatter=o.initial_scatter)
+    options = ComplexOptions(**{f.name: getattr(o, f.name) for f in fields(ComplexOptions)})   # same names
     # No coarse solve of the whole problem first (solve_problem's mesh continuation): it would optimize the
     # design too, and hand every inner solve the single NLP's answer as its start.
     inner = build_inner(spec, None, stop)        # here: user errors of the build surface before any worker
