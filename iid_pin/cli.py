@@ -6,7 +6,7 @@ import sys
 import threading
 from pathlib import Path
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 EXIT_OK, EXIT_FAILED, EXIT_USER = 0, 1, 2
 
@@ -25,7 +25,7 @@ def _print_summary(result, out_path, out=None) -> None:
         share = value / result.objective * 100 if result.objective else float("nan")
         print(f"  term {name:<24}{value:+.6f} ({share:.2f} % of objective)", file=out)
     if result.outer is not None:
-        from iid_pin.solvers.outer import print_outer
+        from iid_pin.solve.outer import print_outer
 
         print_outer(result, out)
     scheme = f" ({result.midpoint_acceleration} midpoint accelerations)" if result.midpoint_acceleration else ""
@@ -43,7 +43,7 @@ def run_solve(args) -> int:
     """``iid-pin solve``: build and solve one problem file (through its outer loop if it has one), write its
     HDF5 result."""
     from iid_pin.io.hdf5 import write_result
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     spec = load_problem(args.problem, intervals=args.intervals, method=args.transcription, overrides=args.overrides)
@@ -57,7 +57,7 @@ def run_solve(args) -> int:
     out = None if args.quiet else sys.stdout
     try:
         if spec.outer is not None:
-            from iid_pin.solvers.outer import solve_outer
+            from iid_pin.solve.outer import solve_outer
 
             result = solve_outer(spec, out=out, stop=stop)
         else:
@@ -71,7 +71,7 @@ def run_solve(args) -> int:
 
 def run_bench(args) -> int:
     """``iid-pin bench``: time the bundled jump problems under every transcription."""
-    from iid_pin.bench import run_benchmark
+    from iid_pin.studies.bench import run_benchmark
 
     run_benchmark(args.problems, args.intervals, args.transcriptions, overrides=args.overrides)
     return EXIT_OK
@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a problem-file key, e.g. --set forces.muscles.activation=bound (repeatable)")
     bench.set_defaults(run=run_bench)
 
-    from iid_pin.model import import_command
+    from iid_pin.opensim import import_command
 
     p = sub.add_parser("import-osim", help="turn an OpenSim model (.osim) into a URDF with its muscles")
     import_command.add_arguments(p)

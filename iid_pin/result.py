@@ -357,7 +357,7 @@ class OuterHistory:
     """What an outer loop did (``/outer`` in the file, docs/hdf5_schema.md). I iterations after the starting
     complex, k vertices, n design parameters, E evaluations (inner solves).
 
-      method ("complex"), criterion (a name of iid_pin.solvers.criteria.CRITERIA), term (its goal, or "").
+      method ("complex"), criterion (a name of iid_pin.nlp.criteria.CRITERIA), term (its goal, or "").
       parameter_names [n], lower (n,), upper (n,): the design parameters and their bounds.
       vertices (I+1, k, n), values (I+1, k), evaluations (I+1,): the complex after each iteration (0: the
       start) and the evaluations spent so far; value_spread, point_spread (I+1,): the stopping measures.

@@ -4,8 +4,8 @@
 import argparse
 import sys
 
-from iid_pin.bench import run_benchmark
-from iid_pin.errors import UserError
+from iid_pin.studies.bench import run_benchmark
+from iid_pin.base.errors import UserError
 
 
 def main(argv=None) -> int:

@@ -17,8 +17,8 @@ import os
 import sys
 from pathlib import Path
 
-from iid_pin.bench_moco import run_variant, table
-from iid_pin.errors import UserError
+from iid_pin.studies.bench_moco import run_variant, table
+from iid_pin.base.errors import UserError
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

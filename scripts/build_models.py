@@ -6,7 +6,7 @@ urdf/sources/.
     python scripts/build_models.py --height 1.80 --mass 75 --out-dir /tmp/subject
     python scripts/build_models.py --out-dir /tmp/fit --knee-flexion-bdc 25 --seat-tube-angle 74
 
-The logic lives in iid_pin.model.builders.jumper, .cyclist and .arm_crank; this is only the command line. The
+The logic lives in iid_pin.builders.jumper, .cyclist and .arm_crank; this is only the command line. The
 jumpers can be scaled at load time; the cyclist is built at its rider's size (the bike must not scale with him),
 the arm on the crank at arm26's.
 """
@@ -19,10 +19,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iid_pin.errors import UserError
-from iid_pin.model.builders.arm_crank import build_arm_crank_urdf
-from iid_pin.model.builders.cyclist import RIDER_HEIGHT, RIDER_MASS, BikeFit, build_cyclist_urdf
-from iid_pin.model.builders.jumper import build_urdf
+from iid_pin.base.errors import UserError
+from iid_pin.builders.arm_crank import build_arm_crank_urdf
+from iid_pin.builders.cyclist import RIDER_HEIGHT, RIDER_MASS, BikeFit, build_cyclist_urdf
+from iid_pin.builders.jumper import build_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -23,10 +23,10 @@ from dataclasses import replace
 import numpy as np
 
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers.compare import (Variant, compare, inner_gap, line_scan, multistart, multistart_table,
+from iid_pin.studies.compare_complex import (Variant, compare, inner_gap, line_scan, multistart, multistart_table,
                                      restarts_from, scan_row, single_nlp, table, variant_table, variants)
-from iid_pin.solvers.inner import build_inner
-from iid_pin.tasks.jump_comparison import compare_jump, jump_table
+from iid_pin.solve.inner import build_inner
+from iid_pin.studies.jump_comparison import compare_jump, jump_table
 
 PROBLEMS = ("problems/pedaling_complex.toml", "problems/pedaling_complex_max_max.toml")
 JUMP, JUMP_NLP = "problems/svj_complex.toml", "problems/svj.toml"
@@ -139,8 +139,8 @@ def feasible_fraction(path, count: int, scatter: float, seed: int, settings) -> 
     solve (cold), and the wall time of all the solves."""
     import time
 
-    from iid_pin.solvers.complex import _draw, _scatter_box
-    from iid_pin.solvers.inner import evaluate
+    from iid_pin.nlp.complex import _draw, _scatter_box
+    from iid_pin.solve.inner import evaluate
 
     spec = load_problem(path, overrides=settings)
     o = spec.outer

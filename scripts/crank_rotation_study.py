@@ -37,7 +37,7 @@ REFERENCE_SUFFIXES = (".csv", ".txt", ".mot", ".sto")
 def _rotation_goal(spec):
     goals = [g for g in spec.goals if g.term == "crank_rotation"]
     if len(goals) != 1:
-        from iid_pin.errors import UserError
+        from iid_pin.base.errors import UserError
 
         raise UserError(f"the study needs exactly one crank_rotation goal, found {len(goals)}", file=spec.path,
                         key="constraint")
@@ -92,7 +92,7 @@ def validation_rows(results: dict, paths: dict, predicted_paths: dict) -> tuple[
         reference = load_reference(str(path))
         names = [q for q in QUANTITIES if reference.has(q)]
         if not names:
-            from iid_pin.errors import UserError
+            from iid_pin.base.errors import UserError
 
             raise UserError(f"has none of the columns {', '.join(QUANTITIES)}", file=str(path), key="header")
         predicted = result_trial(results[start], str(predicted_paths[start]))
@@ -115,9 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
 
-    from iid_pin.errors import UserError
+    from iid_pin.base.errors import UserError
     from iid_pin.io.hdf5 import write_result
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
     from iid_pin.validation.report import METRIC_COLUMNS, write_text_atomic
 

@@ -5,8 +5,8 @@ solves each problem × transcription at N, 2N, 4N intervals and prints a Markdow
 import argparse
 import sys
 
-from iid_pin.bench import mesh_convergence
-from iid_pin.errors import UserError
+from iid_pin.studies.bench import mesh_convergence
+from iid_pin.base.errors import UserError
 
 
 def main(argv=None) -> int:

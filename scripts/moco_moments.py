@@ -4,7 +4,7 @@ models differ: `python scripts/moco_moments.py MOCO_SOLUTION.sto [--every 10] [-
 
 At each state of the solution (coordinates, speeds, activations) prints Σ F_i r_i per coordinate from our
 model (urdf/squat_to_stand.urdf with problems/squat_to_stand.toml's muscles), from OpenSim on the original
-.osim, and from OpenSim on the .osim with our muscle paths (iid_pin/moco/our_paths.py): what remains in the
+.osim, and from OpenSim on the .osim with our muscle paths (iid_pin/studies/moco/our_paths.py): what remains in the
 last column is the joints' approximation (the knee's pin centre), the rest the paths'. Needs opensim.
 """
 
@@ -15,9 +15,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from iid_pin.elements.muscles import Muscles
-from iid_pin.errors import UserError
-from iid_pin.moco.moments import opensim_moments, opensim_muscles, our_moments, states_from_solution
-from iid_pin.moco.our_paths import hosted, write_osim_with_our_paths
+from iid_pin.base.errors import UserError
+from iid_pin.studies.moco.moments import opensim_moments, opensim_muscles, our_moments, states_from_solution
+from iid_pin.studies.moco.our_paths import hosted, write_osim_with_our_paths
 from iid_pin.model.muscles import load_muscles
 from iid_pin.problem.spec import load_problem
 

@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 
-from iid_pin.bench import fine_solve_row
-from iid_pin.errors import UserError
+from iid_pin.studies.bench import fine_solve_row
+from iid_pin.base.errors import UserError
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 SQUAT = {"hip_flexion_r": -2.0, "knee_angle_r": -2.0, "ankle_angle_r": -0.5}
@@ -34,8 +34,8 @@ def weight_function(near: str, peak: float, width: float):
 
 
 def main(args) -> None:
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     out = Path(args.out)

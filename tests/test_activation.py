@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

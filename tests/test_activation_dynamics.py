@@ -12,7 +12,7 @@ import pytest
 
 from iid_pin.cli import main
 from iid_pin.model.activation import activation_derivative, excitation_from_rate, increases_with_excitation
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from iid_pin import bench
-from iid_pin.bench import mesh_convergence, run_benchmark
+from iid_pin.studies import bench
+from iid_pin.studies.bench import mesh_convergence, run_benchmark
 from iid_pin.cli import main
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,8 +48,8 @@ def test_mesh_convergence_changes_are_against_the_previous_mesh():
 
 def test_fine_solve_row_counts_the_fine_mesh_alone():
     """solve_problem reports coarse + fine iterations; fine_solve_row the fine IPOPT run only, same optimum."""
-    from iid_pin.bench import fine_solve_row
-    from iid_pin.problem.solve import coarse_guess
+    from iid_pin.studies.bench import fine_solve_row
+    from iid_pin.solve.driver import coarse_guess
 
     problem, sets = ROOT / "problems" / "svj.toml", ["forces.muscles.activation=bound", "solver.scaling=none"]
     row = fine_solve_row(problem, 24, sets)

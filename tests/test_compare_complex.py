@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers.compare import Side, Variant, compare, multistart_table, variant_table
+from iid_pin.studies.compare_complex import Side, Variant, compare, multistart_table, variant_table
 
 ROOT = Path(__file__).resolve().parents[1]
 # a box around both optima (the file's: M_DPtop in ±20 N m, alpha_M in ±pi); the inner NLP optimizes the

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from iid_pin.solvers.complex import INSIDE, ComplexOptions, minimize
+from iid_pin.nlp.complex import INSIDE, ComplexOptions, minimize
 
 S3 = math.sqrt(3.0)
 
@@ -269,7 +269,7 @@ def test_restart_scatter_puts_the_fresh_complex_around_the_best_vertex():
     # 0.1 of the range 4 around the best vertex at (-1, -1): within ±0.2 of it
     assert np.all(np.abs(fresh - plain.x) <= 0.2 + 1e-12) and np.ptp(fresh, axis=0).max() > 0.05
     # at a bound the box is shifted inside, keeping its width
-    from iid_pin.solvers.complex import _scatter_box
+    from iid_pin.nlp.complex import _scatter_box
     low, high = _scatter_box(np.zeros(2), np.ones(2), np.array([0.0, 0.99]), 0.2)
     np.testing.assert_allclose(low, [0.0, 0.8]) and np.testing.assert_allclose(high, [0.2, 1.0])
 
@@ -352,7 +352,8 @@ def test_the_method_works_in_fractions_of_the_bound_ranges():
 def test_line_scan_evaluates_the_segment_warm_started_in_order(monkeypatch):
     """compare.line_scan: the criterion at evenly spaced designs from a to b, each solve warm-started from the
     last successful one, None where a solve failed; scan_row says whether it only decreases."""
-    from iid_pin.solvers import compare, inner
+    from iid_pin.solve import inner
+    from iid_pin.studies import compare_complex as compare
     seen = []
 
     def fake(_inner, names, design, warm, criterion, term):

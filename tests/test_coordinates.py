@@ -9,7 +9,7 @@ import pytest
 
 from iid_pin.cli import main
 from iid_pin.problem.build import build_problem
-from iid_pin.problem.solve import PreparedProblem, solve_problem
+from iid_pin.solve.driver import PreparedProblem, solve_problem
 from iid_pin.problem.spec import load_problem
 
 MASS, LENGTH, G = 1.0, 0.5, 9.81

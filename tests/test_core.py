@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.build import build_problem
-from iid_pin.problem.solve import PreparedProblem, solve_problem
+from iid_pin.solve.driver import PreparedProblem, solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,7 +19,7 @@ TRANSLATIONS = ("knee_r_translation1", "knee_r_translation2")
 
 
 def _imported(tmp_path, osim=OSIM, mode="joints", name="knee.urdf", bodies="fixed"):
-    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.opensim.importer import import_osim, urdf_text
 
     model = import_osim(osim, coupled_translations=mode, coupled_bodies=bodies)
     urdf = tmp_path / name
@@ -32,10 +32,10 @@ def test_moving_knee_reproduces_the_osim_kinematics(tmp_path):
     with the translations set by the couplers; the pin's femur is millimetres off."""
     from iid_pin.model.couplers import complete_posture
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     model, urdf = _imported(tmp_path)
     assert model.dofs == [*TRANSLATIONS, "knee_angle_r", "ankle_angle_r", "hip_flexion_r"]
@@ -69,10 +69,10 @@ def test_patella_on_coupled_joints_follows_the_osim_kinematics(tmp_path):
     errors (0.03 mm, 0.56 mrad); its coupled coordinate still mapped as -knee_angle_r."""
     from iid_pin.model.couplers import complete_posture
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses, complete_values
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses, complete_values
+    from iid_pin.opensim.paths import urdf_link_poses
 
     model, urdf = _imported(tmp_path, bodies="joints")
     patella = ["patellofemoral_r_translation1", "patellofemoral_r_translation2", "patellofemoral_r_rotation1"]
@@ -107,7 +107,7 @@ def test_moving_knee_path_lengths_and_moment_arms_equal_opensims(tmp_path):
     the patella on its joints its muscles have them within its polynomials' error."""
     if importlib.util.find_spec("opensim") is None:
         pytest.skip("opensim not installed (pip install opensim)")
-    from iid_pin.model.osim_check import compare_with_opensim
+    from iid_pin.opensim.check import compare_with_opensim
 
     osim = _strip_wraps(tmp_path)
     exact = {"bifemsh_r", "med_gas_r", "semimem_r", "glut_max2_r", "psoas_r", "soleus_r", "tib_ant_r"}
@@ -208,7 +208,7 @@ def test_bad_couplers_are_user_errors(tmp_path):
     """A coupler naming an unknown joint, bad coefficients, or a coordinate_coupler on a model without
     couplers: one message naming the file and the key."""
     from iid_pin.elements.coordinate_coupler import CoordinateCoupler
-    from iid_pin.errors import UserError
+    from iid_pin.base.errors import UserError
     from iid_pin.model.loading import load_human
 
     text = KNEE_URDF.read_text()
@@ -235,8 +235,8 @@ def test_bundled_knee_urdfs_are_fresh_imports(urdf, bodies):
     """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints`, and
     squat_to_stand_knee_patella.urdf with `--coupled-bodies joints` too (points to 1e-9 m: fitted to OpenSim's
     lengths); without opensim, the links, joints and couplers."""
-    from iid_pin.model.osim_check import opensim_available
-    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.opensim.check import opensim_available
+    from iid_pin.opensim.importer import import_osim, urdf_text
 
     fit = opensim_available()
     fresh = urdf_text(import_osim(OSIM, fit_wraps=fit, coupled_translations="joints", coupled_bodies=bodies),
@@ -261,7 +261,7 @@ def test_squat_to_stand_on_the_moving_knee_solves(problem):
     """N = 10: converges with every coupled joint on its f at every point and the coupler's force carrying
     the knee's reaction along the translations."""
     from iid_pin.model.loading import load_human
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     spec = load_problem(ROOT / "problems" / problem, intervals=10, overrides=["solver.compile=false"])
@@ -277,14 +277,14 @@ def test_squat_to_stand_on_the_moving_knee_solves(problem):
 
 
 def test_osim_with_our_paths_and_its_own_knee_has_our_lengths(tmp_path):
-    """iid_pin/moco/our_paths.py with the moving knee's URDF and the .osim's own knee (no joint rewritten):
+    """iid_pin/studies/moco/our_paths.py with the moving knee's URDF and the .osim's own knee (no joint rewritten):
     every muscle has our length in every posture to 1e-9 m (the .osim's exact kinematics, no opensim)."""
     from iid_pin.model.couplers import complete_posture
     from iid_pin.model.loading import link_pose_numeric, load_human
     from iid_pin.model.muscles import path_length
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.moco.our_paths import write_osim_with_our_paths
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.studies.moco.our_paths import write_osim_with_our_paths
 
     osim = parse_osim(write_osim_with_our_paths(OSIM, KNEE_URDF, tmp_path / "like_ours.osim", {"patella_r": "tibia_r"}))
     human = load_human(KNEE_URDF)
@@ -311,9 +311,9 @@ def test_weighted_path_fit_trades_the_range_for_the_weighted_postures(tmp_path):
     near knee -2 rad shrinks; a uniform weight of 1 is the default fit."""
     from iid_pin.model.couplers import complete_posture
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.model.osim_paths import ExactPaths, fixed_path_lengths, urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.paths import ExactPaths, fixed_path_lengths, urdf_link_poses
 
     def deep(p, crossed):
         return 1.0 + 100.0 * (p["knee_angle_r"] < -1.8)

@@ -15,7 +15,7 @@ from iid_pin.cli import main
 from iid_pin.io.hdf5 import read_result, write_result
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import path_length
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -254,7 +254,7 @@ def test_study_script_runs_start_points_and_the_seed_table(tmp_path):
 def test_arm_crank_model_regenerates_and_holds_the_crank():
     """urdf/arm_crank.urdf is what the builder writes; one arm (arm26's masses), nine muscles, the crank and its
     handle massless, the handle at crank_radius along the crank arm from the centre (crank_x, crank_y)."""
-    from iid_pin.model.builders.arm_crank import build_arm_crank_urdf
+    from iid_pin.builders.arm_crank import build_arm_crank_urdf
 
     assert build_arm_crank_urdf(ROOT / "urdf" / "sources" / "arm26.osim") == (ROOT / "urdf" / "arm_crank.urdf").read_text(), \
         "arm_crank.urdf differs from a fresh build: rerun scripts/build_models.py"

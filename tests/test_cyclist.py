@@ -8,8 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from iid_pin.errors import UserError
-from iid_pin.model.builders.cyclist import BikeFit, build_cyclist_urdf
+from iid_pin.base.errors import UserError
+from iid_pin.builders.cyclist import BikeFit, build_cyclist_urdf
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import path_length
 

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 from tests.test_elements import _constraint_dynamics, _pin_loop, arm_and_crank, arm_and_crank_urdf
 

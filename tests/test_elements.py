@@ -11,10 +11,10 @@ import pytest
 from iid_pin.elements import ELEMENTS
 from iid_pin.elements.loop_closure import log3
 from iid_pin.elements.model_context import ModelContext
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.symbolic import SymbolicDynamics
 from iid_pin.problem.point import assemble
-from iid_pin.problem.toml_reader import Table
+from iid_pin.base.toml_reader import Table
 
 G = 9.81
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -468,7 +468,7 @@ compile = false
 def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(tmp_path):
     """Reserve torques at shoulder and elbow hold a damped crank handle; at every node Pinocchio's
     constraint dynamics, fed the solved torques, gives the solved accelerations and hand force."""
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     (tmp_path / "arm.urdf").write_text(arm_and_crank_urdf())
@@ -497,7 +497,7 @@ def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(t
 def test_closed_chain_rest_to_rest_on_its_independent_coordinate(tmp_path):
     """static_start and final_rest on the crank alone (the loop holds the arm): the NLP is well posed, and
     the whole chain starts and ends at rest."""
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     (tmp_path / "arm.urdf").write_text(arm_and_crank_urdf())
@@ -530,7 +530,7 @@ def test_block_pushed_along_the_floor_by_a_point_contact_solve(tmp_path):
     """A block on the floor pushed by a reserve along x, friction at its limit: the floor carries m g and
     the written result has the contact's force and its point of application as centre of pressure."""
     from iid_pin.io.hdf5 import read_result, write_result
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     (tmp_path / "slider.urdf").write_text(SLIDER)

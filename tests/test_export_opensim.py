@@ -26,8 +26,8 @@ from iid_pin.export.command import export_opensim
 from iid_pin.io.hdf5 import read_result, write_result
 from iid_pin.io.sto import read_sto
 from iid_pin.model.loading import load_human
-from iid_pin.model.opensim_map import read_opensim_map
-from iid_pin.problem.solve import solve_problem
+from iid_pin.opensim.mapping import read_opensim_map
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -482,7 +482,7 @@ def test_opensim_places_the_svja_legs_and_trunk(svja):
 
 # ------------------------------------------------------------------ the <opensim> map
 def test_map_round_trips_and_scales(tmp_path):
-    from iid_pin.model.opensim_map import opensim_map_lines
+    from iid_pin.opensim.mapping import opensim_map_lines
 
     osim = read_opensim_map(ROOT / "urdf" / "svja.urdf")
     assert osim.model == "2D_gait" and osim.file == "sources/2D_gait.osim" and osim.root.type == "PlanarJoint"
@@ -503,7 +503,7 @@ def test_map_round_trips_and_scales(tmp_path):
     ('body="/bodyset/pelvis"', "opensim root", "no <body> entry"),
 ])
 def test_malformed_map_is_a_user_error(tmp_path, change, key, words):
-    from iid_pin.errors import UserError
+    from iid_pin.base.errors import UserError
 
     bad = {'rotation="1 0 0 0 0 -1 0 1 0"': 'rotation="1 0 0 0 1 0 0 0 -1"', 'type="PlanarJoint"': 'type="FreeJoint"',
            'xyz="0 0 0" load_share="1"': 'xyz="0 0" load_share="1"', 'body="/bodyset/pelvis"': 'body="/bodyset/hips"'}

@@ -4,8 +4,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
-from iid_pin.problem.expressions import MAX_DEPTH, MAX_LENGTH, expression_names, parse_expression
+from iid_pin.base.errors import UserError
+from iid_pin.base.expressions import MAX_DEPTH, MAX_LENGTH, expression_names, parse_expression
 
 FILE, KEY = "problems/pedaling.toml", "crank.resistance"
 

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.transcription.fourier import fit_fourier, fourier_series, inert_coefficients
 from iid_pin.transcription.prescribed import prescribed, prescribed_function
 

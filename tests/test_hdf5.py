@@ -9,9 +9,9 @@ import h5py
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.io import hdf5
-from iid_pin.io.atomic import atomic_path, temp_path_for
+from iid_pin.base.atomic import atomic_path, temp_path_for
 from iid_pin.io.hdf5 import read_result, write_result
 from iid_pin.result import ARRAY_FIELDS, Result, file_sha256, units_from_model
 

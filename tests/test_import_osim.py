@@ -1,10 +1,10 @@
-"""`iid-pin import-osim` (iid_pin.model.osim_import) on the three OpenSim models of the shared data folder.
+"""`iid-pin import-osim` (iid_pin.opensim.importer) on the three OpenSim models of the shared data folder.
 
 What is checked, and against what:
 - the URDF loads in Pinocchio; its degrees of freedom are the .osim's independent coordinates, named after
   them, with their ranges as limits (2D_gait: 10, arm26: 2, squatToStand: 3, its patella coordinate coupled);
 - every link's mass, centre of mass and inertia are the .osim body's (turned by C), the total mass the .osim's;
-- the numpy kinematics of the .osim (iid_pin.model.osim_kinematics) equal OpenSim's body poses (subprocess),
+- the numpy kinematics of the .osim (iid_pin.opensim.kinematics) equal OpenSim's body poses (subprocess),
   also on a synthetic CustomJoint with two rotation axes, a constant rotation, a spline and a linear translation;
 - the URDF's link poses equal those kinematics exactly (1e-9 m) where nothing is approximated (2D_gait,
   arm26), and within the reported pin-centre error for squatToStand's knee (2.5 mm);
@@ -177,7 +177,7 @@ def _run_oracle(mode: str, *args) -> object:
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory):
     """{name: (osim path, ImportedModel, written URDF)} of the three models, wraps ignored."""
-    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.opensim.importer import import_osim, urdf_text
 
     out = {}
     folder = tmp_path_factory.mktemp("imported")
@@ -194,7 +194,7 @@ def imported(tmp_path_factory):
 def fitted(tmp_path_factory):
     """arm26 and squatToStand imported with --fit-wraps."""
     _need_opensim()
-    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.opensim.importer import import_osim, urdf_text
 
     out = {}
     folder = tmp_path_factory.mktemp("fitted")
@@ -220,7 +220,7 @@ EXPECTED_DOFS = {
 
 def test_urdf_loads_with_the_osim_coordinates_as_joints(imported):
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
+    from iid_pin.opensim.reader import parse_osim
 
     for name, (path, model, urdf) in imported.items():
         human = load_human(urdf)
@@ -244,7 +244,7 @@ def test_masses_and_inertias_are_the_osim_bodies(imported):
     import xml.etree.ElementTree as ET
 
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
+    from iid_pin.opensim.reader import parse_osim
 
     for name, (path, model, urdf) in imported.items():
         osim = parse_osim(path)
@@ -267,10 +267,10 @@ def test_masses_and_inertias_are_the_osim_bodies(imported):
 def test_link_poses_follow_the_osim_kinematics(imported):
     """Pinocchio's link frames = C-turned OpenSim body frames from iid_pin's exact kinematics, at random postures."""
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     rng = np.random.default_rng(3)
     for name, (path, model, urdf) in imported.items():
@@ -294,8 +294,8 @@ def test_link_poses_follow_the_osim_kinematics(imported):
 def test_osim_kinematics_match_opensim(imported, tmp_path):
     """iid_pin's numpy kinematics of the .osim against OpenSim's body poses (the conventions everything rests on)."""
     _need_opensim()
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_kinematics import body_poses, complete_values
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.kinematics import body_poses, complete_values
 
     rng = np.random.default_rng(5)
     cases = [path for path, _, _ in imported.values()] + [_mini(tmp_path, "q1")]
@@ -317,11 +317,11 @@ def test_custom_joint_with_prismatic_and_constant_axes(tmp_path):
     """A CustomJoint with two rotation coordinates (one of slope -1 with an intercept), a constant rotation and
     a translation coordinate becomes revolute, revolute, prismatic URDF joints reproducing it exactly."""
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     path = _mini(tmp_path)
     model = import_osim(path)
@@ -340,11 +340,11 @@ def test_custom_joint_with_prismatic_and_constant_axes(tmp_path):
 
 def test_locked_coordinate_is_fixed_at_its_default(tmp_path):
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     path = _mini(tmp_path, lock_q3=True)
     model = import_osim(path)
@@ -375,8 +375,8 @@ def test_coupled_knee_translations_are_fitted_and_reported(imported):
 
 
 def test_unsupported_coupling_is_a_user_error(tmp_path):
-    from iid_pin.errors import UserError
-    from iid_pin.model.osim_import import import_osim
+    from iid_pin.base.errors import UserError
+    from iid_pin.opensim.importer import import_osim
 
     with pytest.raises(UserError, match="one rotational coordinate"):
         import_osim(_mini(tmp_path, "q1"))   # a spline translation of q1 in a joint that also rotates with q2
@@ -390,11 +390,11 @@ def test_spline_translation_of_one_of_two_rotations_kept_as_a_coupled_joint(tmp_
 
     from iid_pin.model.couplers import complete_posture
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     path = _mini(tmp_path, "q1")
     model = import_osim(path, coupled_translations="joints")
@@ -438,7 +438,7 @@ def test_muscle_parameters_equal_opensim(imported):
 
 
 def test_load_muscles_reads_and_checks_the_optional_attributes(imported, tmp_path):
-    from iid_pin.errors import UserError
+    from iid_pin.base.errors import UserError
     from iid_pin.model.muscles import OPTIONAL, load_muscles
 
     _, model, urdf = imported["squat"]
@@ -463,7 +463,7 @@ def test_path_lengths_agree_with_the_casadi_model(imported):
 
     from iid_pin.model.loading import link_pose_numeric, load_human
     from iid_pin.model.muscles import path_length
-    from iid_pin.model.osim_paths import fixed_path_lengths, urdf_link_poses
+    from iid_pin.opensim.paths import fixed_path_lengths, urdf_link_poses
 
     human = load_human(imported["squat"][2])
     q = pin.neutral(human.pin_model)
@@ -477,7 +477,7 @@ def test_path_lengths_agree_with_the_casadi_model(imported):
 
 
 def _errors(osim_path, urdf):
-    from iid_pin.model.osim_check import compare_with_opensim
+    from iid_pin.opensim.check import compare_with_opensim
 
     errors, _ = compare_with_opensim(osim_path, urdf)
     return {e.name: e for e in errors}
@@ -554,7 +554,7 @@ def test_approximations_are_listed_in_the_urdf(imported):
 
 def test_opensim_map_names_every_coordinate(imported):
     """The <opensim> map: one coordinate per URDF joint, the patella's coupled coordinate as -knee_angle_r."""
-    from iid_pin.model.opensim_map import read_opensim_map
+    from iid_pin.opensim.mapping import read_opensim_map
 
     osim = read_opensim_map(imported["squat"][2])
     coords = {c.path: (c.joint, c.scale, c.offset) for c in osim.coordinates}
@@ -570,8 +570,8 @@ def test_bundled_squat_to_stand_is_a_fresh_import():
     to OpenSim's lengths); without opensim, the links and joints."""
     import re
 
-    from iid_pin.model.osim_check import opensim_available
-    from iid_pin.model.osim_import import import_osim, urdf_text
+    from iid_pin.opensim.check import opensim_available
+    from iid_pin.opensim.importer import import_osim, urdf_text
 
     urdf = ROOT / "urdf" / "squat_to_stand.urdf"
     fit = opensim_available()
@@ -693,7 +693,7 @@ def test_imported_model_solves_and_exports_to_its_osim(tmp_path, capsys):
 
 
 def test_rpy_round_trip():
-    from iid_pin.model.osim_kinematics import rotation_about
+    from iid_pin.opensim.kinematics import rotation_about
     from iid_pin.model.urdf_tree import rpy
 
     def from_rpy(r, p, y):
@@ -715,11 +715,11 @@ def test_locked_coordinate_fixes_its_coupled_translation(tmp_path):
     """--coupled-translations joints with q1 locked (its spline translation then fixed at f(q1's default),
     no coupler): every body where the .osim puts it, exactly."""
     from iid_pin.model.loading import load_human
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_import import import_osim, urdf_text
-    from iid_pin.model.osim_joints import to_ours
-    from iid_pin.model.osim_kinematics import body_poses
-    from iid_pin.model.osim_paths import urdf_link_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.joints import to_ours
+    from iid_pin.opensim.kinematics import body_poses
+    from iid_pin.opensim.paths import urdf_link_poses
 
     path = _mini(tmp_path, "q1")
     path.write_text(path.read_text().replace('<Coordinate name="q1"><range>-1 1</range>',

@@ -12,7 +12,7 @@ import pytest
 from iid_pin.cli import main
 from iid_pin.io.hdf5 import read_result
 from iid_pin.model.loading import load_human
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -202,7 +202,7 @@ def test_compiled_and_virtual_machine_solves_agree(tmp_path, capsys):
 
 @pytest.mark.parametrize("intervals", ["10", "30"])   # 30: stopped during the coarse warm-start solve
 def test_interrupted_solve_writes_last_iterate(tmp_path, monkeypatch, capsys, intervals):
-    from iid_pin.solvers import ipopt
+    from iid_pin.nlp import ipopt
 
     original = ipopt._Progress.eval
 

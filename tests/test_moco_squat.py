@@ -2,7 +2,7 @@
 (doubled forces, active_force_width_scale 1.5, passive fibre force but the soleus's, fibre damping) against
 OpenSim's DeGrooteFregly2016Muscle on the example's own model, and the problem-file keys that express it.
 
-OpenSim runs in a subprocess (iid_pin.moco.muscle_oracle; its wheel's CasADi clashes with ours)."""
+OpenSim runs in a subprocess (iid_pin.studies.moco.muscle_oracle; its wheel's CasADi clashes with ours)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from iid_pin.elements.muscles import Muscles
-from iid_pin.moco.moments import opensim_moments, opensim_muscles, our_moments
+from iid_pin.studies.moco.moments import opensim_moments, opensim_muscles, our_moments
 from iid_pin.model.muscles import load_muscles
 from iid_pin.problem.spec import load_problem
 
@@ -134,7 +134,7 @@ def test_squat_to_stand_boundary_conditions_and_bounds():
     """A coarse solve (N = 4) of the activations variant: held start, q(T) = 0, v = 0 at both ends but free
     accelerations at t = 0 (initial_rest, not static_start), and the ankle on the problem's bound -0.5 rad
     (the URDF's range reaches -0.524), never past it."""
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
 
     spec = load_problem(ROOT / "problems" / "squat_to_stand_activations.toml", intervals=4,
                         overrides=["solver.compile=false"])
@@ -178,7 +178,7 @@ def test_bad_squat_settings_exit_2(tmp_path, capsys, edit, key, words):
 
 def test_free_midpoint_accelerations_need_forces_that_follow_the_state(tmp_path):
     """midpoint_acceleration = "free" is refused with bound-form muscles (forces free at each point)."""
-    from iid_pin.errors import UserError
+    from iid_pin.base.errors import UserError
     from iid_pin.problem.build import build_problem
 
     text = (ROOT / "problems" / "squat_to_stand_activations.toml").read_text()
@@ -194,7 +194,7 @@ def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
     """With Moco's explicit Hermite–Simpson (free midpoint accelerations) the squat-to-stand at N = 25 reaches
     Moco's optimum on the .osim made like ours (0.130019 at N = 50, docs/opensim.md) within 0.5 %; the
     midpoints tied linearly to their nodes end 3.8 % above it (excitations alternating node to midpoint)."""
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
 
     objective = {}
     for setting in ("free", "linear"):
@@ -207,14 +207,14 @@ def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
 
 
 def test_moco_solution_as_our_guess(tmp_path):
-    """A solution written with Moco's column labels (iid_pin/moco/guess.py) starts our problem at that
+    """A solution written with Moco's column labels (iid_pin/studies/moco/guess.py) starts our problem at that
     solution: the built initial point has its objective, and its accelerations where OpenSim's are given."""
     import casadi as ca
 
     from iid_pin.io.sto import Table, sto_text
-    from iid_pin.moco.guess import COORDINATES, guess_from_moco
+    from iid_pin.studies.moco.guess import COORDINATES, guess_from_moco
     from iid_pin.problem.build import build_problem
-    from iid_pin.problem.solve import solve_problem
+    from iid_pin.solve.driver import solve_problem
 
     spec = load_problem(PROBLEM, intervals=4, overrides=["solver.compile=false"])
     result, built = solve_problem(spec, out=None, warm_start=False)
@@ -239,7 +239,7 @@ def test_moco_solution_as_our_guess(tmp_path):
 
 def test_bench_table_compares_against_mocos_row():
     """The gap is iid_pin's objective by Moco's goal against Moco's optimum, the speed-up Moco's wall time over ours."""
-    from iid_pin.bench_moco import Row, table
+    from iid_pin.studies.bench_moco import Row, table
 
     rows = [Row("v", 50, "Moco 4.6", 1500.0, 541, 0.126, 0.126, "Solve_Succeeded"),
             Row("v", 50, "iid_pin", 1.5, 55, 0.13, 0.1323, "Solve_Succeeded"),
@@ -254,15 +254,15 @@ def test_bench_table_compares_against_mocos_row():
 
 
 def test_osim_made_like_ours_has_our_lengths(tmp_path):
-    """The .osim of iid_pin/moco/our_paths.py (our paths, our knee) gives every muscle our length in every
+    """The .osim of iid_pin/studies/moco/our_paths.py (our paths, our knee) gives every muscle our length in every
     posture, by the exact kinematics of the .osim (no opensim needed), to 1e-9 m; the original is mm off."""
     import pinocchio as pin
 
-    from iid_pin.bench_moco import like_ours
+    from iid_pin.studies.bench_moco import like_ours
     from iid_pin.model.loading import link_pose_numeric, load_human
     from iid_pin.model.muscles import path_length
-    from iid_pin.model.opensim import parse_osim
-    from iid_pin.model.osim_kinematics import body_poses
+    from iid_pin.opensim.reader import parse_osim
+    from iid_pin.opensim.kinematics import body_poses
 
     human = load_human(URDF)
     names = human.joint_names()

@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from iid_pin.errors import UserError
-from iid_pin.model.builders import jumper
+from iid_pin.base.errors import UserError
+from iid_pin.builders import jumper
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import (active_force_length, force_velocity, load_muscles, passive_force_length,
                                    path_length, strength)
@@ -311,7 +311,7 @@ def test_solve_path_does_not_import_the_builders():
     import subprocess
     import sys
 
-    code = ("import sys, iid_pin.problem.solve; "
+    code = ("import sys, iid_pin.solve.driver; "
             "print([m for m in sys.modules if 'builders' in m or 'build_jumper' in m])")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -330,7 +330,7 @@ def _osim_body_in_shank(gait, posture):
     """2D_gait.osim with both legs at ``posture``: whole-body mass, COM in the right tibia's axes relative to
     the right ankle centre (turned into our axes by C), and the central moment of inertia about the sagittal
     normal (OpenSim's z)."""
-    from iid_pin.model.osim_kinematics import body_poses, parent_frame
+    from iid_pin.opensim.kinematics import body_poses, parent_frame
 
     values = {}
     for ours, theirs in (("ankle_angle", "ankle_angle"), ("knee_angle", "knee_angle"), ("hip_flexion", "hip_flexion")):
@@ -354,8 +354,8 @@ def _osim_body_in_shank(gait, posture):
 def test_lumped_body_has_the_osim_mass_distribution(svj, posture):
     """The two-leg lumping keeps 2D_gait's whole-body mass, centre of mass (relative to the ankle, in the shank's
     axes; sagittal components, the lateral offsets being dropped by design) and central sagittal moment of
-    inertia at any posture of both legs (2D_gait.osim's own kinematics, iid_pin.model.osim_kinematics)."""
-    from iid_pin.model.opensim import parse_osim
+    inertia at any posture of both legs (2D_gait.osim's own kinematics, iid_pin.opensim.kinematics)."""
+    from iid_pin.opensim.reader import parse_osim
 
     mass, com_osim, izz_osim = _osim_body_in_shank(parse_osim(SOURCES / "2D_gait.osim"), posture)
     model, data = svj.pin_model, svj.pin_model.createData()

@@ -1,4 +1,4 @@
-"""The OpenSim XML reader (iid_pin.model.opensim) on the three OpenSim models the project uses.
+"""The OpenSim XML reader (iid_pin.opensim.reader) on the three OpenSim models the project uses.
 
 Expected numbers were read by eye from the XML files named in each test's comments. 2D_gait.osim and
 arm26.osim are the repo's copies in urdf/sources/; squatToStand_3dof9musc.osim is only in the shared data
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
-from iid_pin.model.opensim import (OsimFunction, evaluate, moving_point_at_knot, parse_osim, path_point_location,
+from iid_pin.base.errors import UserError
+from iid_pin.opensim.reader import (OsimFunction, evaluate, moving_point_at_knot, parse_osim, path_point_location,
                                    simm_spline, vec)
 
 ROOT = Path(__file__).resolve().parents[1]

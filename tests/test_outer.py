@@ -12,10 +12,10 @@ import pytest
 
 from iid_pin.cli import main
 from iid_pin.io.hdf5 import read_result
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers import complex as complex_method
-from iid_pin.solvers.outer import OuterEvaluator, solve_outer
+from iid_pin.nlp import complex as complex_method
+from iid_pin.solve.outer import OuterEvaluator, solve_outer
 
 ARM = """<?xml version="1.0"?>
 <robot name="planar_arm">
@@ -240,7 +240,7 @@ def _options_handed_to_minimize(spec, monkeypatch):
         seen["options"] = options
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("iid_pin.solvers.outer.minimize", stub)
+    monkeypatch.setattr("iid_pin.solve.outer.minimize", stub)
     with pytest.raises(KeyboardInterrupt):
         solve_outer(spec)
     return seen["options"]

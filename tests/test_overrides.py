@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.overrides import apply_overrides
 from iid_pin.problem.spec import load_problem
 from iid_pin.problem.toml_writer import dumps
@@ -163,7 +163,7 @@ def test_cli_bad_set_exits_2_one_line_nothing_written(tmp_path, capsys):
 
 
 def test_cli_passes_overrides_to_the_solve(monkeypatch, capsys, tmp_path):
-    import iid_pin.problem.solve as solve
+    import iid_pin.solve.driver as solve
 
     seen = []
 

@@ -19,7 +19,7 @@ import pytest
 from distributed import Client, LocalCluster
 
 from iid_pin.cli import main
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import read_result, write_result
 from iid_pin.model.environment import graded_gravity
 from iid_pin.problem.spec import load_problem

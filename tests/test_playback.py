@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 from matplotlib.image import imread
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import write_result
 from iid_pin.result import Result, file_sha256, units_from_model
 from iid_pin.viz import command, geometry, playback

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from iid_pin.cli import main
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,9 +8,9 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.problem.build import build_problem
-from iid_pin.problem.solve import PreparedProblem
+from iid_pin.solve.driver import PreparedProblem
 from iid_pin.problem.spec import load_problem
-from iid_pin.solvers.scaling import scaled_nlp, variable_scale
+from iid_pin.nlp.scaling import scaled_nlp, variable_scale
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.build import build_problem
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.problem.spec import load_problem
 from iid_pin.problem.spline_design import control_names
-from iid_pin.solvers.compare import single_nlp
-from iid_pin.tasks.jump_comparison import fitted_design, inner_at
+from iid_pin.studies.compare_complex import single_nlp
+from iid_pin.studies.jump_comparison import fitted_design, inner_at
 
 ROOT = Path(__file__).resolve().parents[1]
 JUMP = ROOT / "problems" / "svj_complex.toml"

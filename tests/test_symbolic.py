@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.symbolic import SymbolicDynamics
 
 TOL = 1e-9

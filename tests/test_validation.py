@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.validation.align import (Alignment, aligned_time, common_window, parse_alignment, parse_window,
                                       resample)
 from iid_pin.validation.forceplate import (G, analyse_jump, jump_height_from_flight_time,

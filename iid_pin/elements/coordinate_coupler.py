@@ -17,7 +17,7 @@ import numpy as np
 
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables
 from iid_pin.elements.loop_closure import holonomic_functions, holonomic_rows
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 
 @dataclass

@@ -11,8 +11,8 @@ from pathlib import Path
 import casadi as ca
 
 from iid_pin.elements.base import PointContribution, PointOutput
-from iid_pin.errors import UserError
-from iid_pin.problem.expressions import expression_names, parse_expression
+from iid_pin.base.errors import UserError
+from iid_pin.base.expressions import expression_names, parse_expression
 
 
 def state_symbols(inputs, joint_names: list, index: int) -> dict:

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
-from iid_pin.problem.toml_reader import suggest
+from iid_pin.base.errors import UserError
+from iid_pin.base.toml_reader import suggest
 
 
 @dataclass

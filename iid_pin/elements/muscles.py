@@ -14,11 +14,11 @@ import numpy as np
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
 from iid_pin.model.activation import (ACTIVATION_TIME, DEACTIVATION_TIME, SMOOTHING, activation_derivative,
                                      excitation_from_rate, increases_with_excitation)
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.muscles import (TENDON_STRAIN, active_force_length, compliant_fiber_state, equilibrium_residual,
                                    fiber_state, force_velocity, passive_force, passive_force_length, path_length,
                                    strength)
-from iid_pin.problem.toml_reader import suggest
+from iid_pin.base.toml_reader import suggest
 
 STRENGTH_MODELS = ("constant", "hill_rigid_tendon")
 ACTIVATION_MODELS = ("bound", "dynamics")

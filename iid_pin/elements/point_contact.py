@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.elements.base import PointContribution, PointOutput, PointVariables, rows
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 
 def tangents(normal: np.ndarray, planar: bool) -> list:

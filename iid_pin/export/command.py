@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.export.motion import motion_of
 from iid_pin.export.opensim_loads import external_loads_xml, loads_columns
 from iid_pin.export.opensim_states import controls_columns, states_columns
 from iid_pin.export.problem_text import contact_frames, force_tables, muscle_element
 from iid_pin.io.sto import sto_text, write_all
 from iid_pin.model.environment import move_stored_joints
-from iid_pin.model.opensim_map import read_opensim_map
+from iid_pin.opensim.mapping import read_opensim_map
 from iid_pin.result import Result
 
 MOCO_COUNTS = ("num_controls", "num_derivatives", "num_input_controls", "num_multipliers", "num_parameters",

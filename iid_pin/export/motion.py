@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.result import Result
 
 

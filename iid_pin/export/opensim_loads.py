@@ -17,7 +17,7 @@ import numpy as np
 
 from iid_pin.export.motion import Motion, link_kinematics
 from iid_pin.export.opensim_states import Columns
-from iid_pin.model.opensim_map import OpenSimMap
+from iid_pin.opensim.mapping import OpenSimMap
 from iid_pin.result import Result
 
 

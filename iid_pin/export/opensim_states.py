@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.export.motion import Motion, link_kinematics
 from iid_pin.io.sto import Table
-from iid_pin.model.opensim_map import OpenSimMap
+from iid_pin.opensim.mapping import OpenSimMap
 from iid_pin.result import Result
 
 #: OpenSim muscle class -> (its tendon state, our muscle output, conversion (value, max isometric force)).

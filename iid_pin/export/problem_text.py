@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tomllib
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.result import Result
 
 

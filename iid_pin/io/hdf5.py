@@ -10,8 +10,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from iid_pin.errors import UserError
-from iid_pin.io.atomic import atomic_path
+from iid_pin.base.errors import UserError
+from iid_pin.base.atomic import atomic_path
 from iid_pin.result import OuterHistory, Result
 
 SCHEMA = "iid_pin.result"

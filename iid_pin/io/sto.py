@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
-from iid_pin.io.atomic import atomic_path
+from iid_pin.base.errors import UserError
+from iid_pin.base.atomic import atomic_path
 
 
 @dataclass

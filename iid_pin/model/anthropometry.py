@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 
 @dataclass(frozen=True)

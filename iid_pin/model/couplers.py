@@ -21,7 +21,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.urdf_tree import numbers
 
 

@@ -6,8 +6,8 @@ import tomllib
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
-from iid_pin.problem.toml_reader import suggest
+from iid_pin.base.errors import UserError
+from iid_pin.base.toml_reader import suggest
 
 
 def environment_joints(model: pin.Model, links: list, file=None, key: str = "model.environment") -> list:

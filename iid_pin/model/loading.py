@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.anthropometry import ScaleFactors, scale_factors
 from iid_pin.model.couplers import load_couplers
 from iid_pin.model.muscles import Muscle, PathPoint, load_muscles

@@ -34,7 +34,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 REQUIRED = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle",
             "max_contraction_velocity")

@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 _SMALL_ANGLE_SQ = 1e-4  # below this squared angle the exp-map coefficients use their Taylor series
 

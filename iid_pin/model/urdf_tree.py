@@ -1,6 +1,6 @@
 """A URDF kinematic tree as plain data (links with inertia, 1-DOF or fixed joints with a 4x4 origin) and its text.
 
-Used by the OpenSim importer (iid_pin.model.osim_import); the text is deterministic (12 significant digits).
+Used by the OpenSim importer (iid_pin.opensim.importer); the text is deterministic (12 significant digits).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from iid_pin.elements import ELEMENTS
 from iid_pin.elements.model_context import ModelContext
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.goals import GOALS
 from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model

@@ -9,8 +9,8 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from iid_pin.problem.expressions import expression_names, parse_expression
-from iid_pin.problem.toml_reader import suggest
+from iid_pin.base.expressions import expression_names, parse_expression
+from iid_pin.base.toml_reader import suggest
 from iid_pin.transcription.bspline import basis_matrices
 from iid_pin.transcription.fourier import fourier_series, inert_coefficients
 from iid_pin.transcription.prescribed import prescribed

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.elements.loop_closure import LoopClosure
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 NEWTON_STEPS = 50
 NEWTON_TOL = 1e-12    # m | rad

@@ -11,7 +11,7 @@ import copy
 import re
 import tomllib
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.toml_writer import dumps
 
 _BARE_WORD = re.compile(r"[A-Za-z0-9_-]+")

@@ -5,14 +5,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from iid_pin.elements import ELEMENTS
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
-from iid_pin.problem.toml_reader import Table, check_number, read_toml, suggest
-from iid_pin.solvers.complex import INITIAL
-from iid_pin.solvers.criteria import CRITERIA
+from iid_pin.base.toml_reader import Table, check_number, read_toml, suggest
+from iid_pin.nlp.complex import INITIAL
+from iid_pin.nlp.criteria import CRITERIA
 from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 from iid_pin.transcription.collocation import MIDPOINT_ACCELERATIONS
@@ -465,7 +465,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
         "linear_solver": sol.string("linear_solver", "mumps", choices=("mumps", "spral", "ma27", "ma57")),
         # compile the per-point functions to C (cached on disk; see iid_pin/problem/native.py)
         "compile": sol.boolean("compile", True),
-        # solve in variables scaled by their bounds (iid_pin/solvers/scaling.py)
+        # solve in variables scaled by their bounds (iid_pin/nlp/scaling.py)
         "scaling": sol.string("scaling", "none", choices=("bounds", "none")),
     }
     outer = _outer(sol, parameters, goals, elements)

@@ -8,7 +8,7 @@ random design would violate). A coordinate whose start ``[initial]`` holds has `
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 
 def control_names(spec) -> list:

@@ -13,7 +13,7 @@ import threading
 import time
 from pathlib import Path
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import read_result
 from iid_pin.sweep.progress import Progress, clock
 from iid_pin.sweep.run import execute, plan, prebuild
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 def _client(args, workers: int):
     """The Dask client the cases run on: the given scheduler's, or a LocalCluster we own (whose workers leave
     Ctrl-C to us), or one worker thread in this process (workers = 0)."""
-    from iid_pin.parallel import IgnoreInterrupt, local_client, remote_client
+    from iid_pin.solve.parallel import IgnoreInterrupt, local_client, remote_client
 
     if args.scheduler:
         with remote_client(args.scheduler, args.connect_timeout) as client:

@@ -13,10 +13,10 @@ from pathlib import Path
 
 from distributed import wait
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import read_provenance, write_result
 from iid_pin.problem.build import Guess, build_problem
-from iid_pin.problem.solve import solve_problem
+from iid_pin.solve.driver import solve_problem
 from iid_pin.result import Result, file_sha256
 from iid_pin.sweep.study import chain_order, text_sha256
 

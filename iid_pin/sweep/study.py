@@ -9,9 +9,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.problem.spec import ProblemSpec, load_problem
-from iid_pin.problem.toml_reader import Table, read_toml, suggest
+from iid_pin.base.toml_reader import Table, read_toml, suggest
 from iid_pin.problem.toml_writer import value_text
 
 EXPONENTS = (1, 5)                       # the seed's p, q ∈ {1, ..., 5}

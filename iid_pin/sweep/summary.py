@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from iid_pin.result import muscle_ratio
-from iid_pin.validation.report import write_text_atomic
+from iid_pin.base.atomic import write_text_atomic
 
 #: the Markdown table's headline columns: (summary key, header)
 MARKDOWN_COLUMNS = (("criterion", "criterion value"), ("peak_crank_moment", "peak M (N m)"),

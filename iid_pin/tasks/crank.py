@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.metabolics import (BHARGAVA_SETTINGS, MARGARIA_SETTINGS, bhargava_rate, margaria_rate,
                                       mechanical_power, muscle_masses)
 

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 PEDALS = ("pedal_r", "pedal_l")
 SIDES = ("right", "left")

@@ -9,8 +9,8 @@ import re
 import casadi as ca
 import numpy as np
 
-from iid_pin.errors import UserError
-from iid_pin.problem.expressions import expression_names, parse_expression
+from iid_pin.base.errors import UserError
+from iid_pin.base.expressions import expression_names, parse_expression
 
 TIME = "t"
 PARAMETER_PREFIX = "p_"   # keeps parameter inputs apart from the outputs q, v, a

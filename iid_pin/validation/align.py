@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 ALIGN_CHOICES = ("takeoff", "start", "time:<s>", "normalized")
 

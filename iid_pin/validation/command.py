@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.validation.align import ALIGN_CHOICES, parse_alignment, parse_window
 from iid_pin.validation.quantities import result_trial
 from iid_pin.validation.readers import load_result, named_references

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.validation.metrics import MetricError, compare
 from iid_pin.validation.readers import read_text_table
-from iid_pin.validation.report import METRIC_COLUMNS, write_text_atomic
+from iid_pin.base.atomic import write_text_atomic
+from iid_pin.validation.report import METRIC_COLUMNS
 
 QUANTITIES = {"pedal_angle": ("Pedal angle", "deg"), "crank_moment": ("Crank moment", "N m"),
               "pedal_force_normal": ("Pedal force normal to the crank", "N"),

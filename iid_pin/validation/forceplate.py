@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 G = 9.81
 

@@ -10,7 +10,7 @@ r2    = squared Pearson correlation of m and c.
 
 The time means are trapezoidal integrals divided by (t2 - t1) when ``t`` is given, plain sample means
 otherwise (a uniform grid without its duplicated end point).  Degenerate input never gives a silent NaN:
-it raises :class:`MetricError` (both a ``ValueError`` and an ``iid_pin.errors.UserError``).
+it raises :class:`MetricError` (both a ``ValueError`` and an ``iid_pin.base.errors.UserError``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 
 class MetricError(UserError, ValueError):

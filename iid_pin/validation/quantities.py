@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 JUMP_QUANTITIES = ("com_displacement", "com_velocity", "grf", "grf_impulse")
 # per-point outputs of a result compared under their own name: (row label, unit)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 
 TIME_NAMES = ("time", "t", "time_s", "time(s)", "time (s)", "seconds")
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.validation.forceplate import analyse_table, vertical_force
 from iid_pin.validation.quantities import Trial, forceplate_trial, kinematic_series, result_trial
 from iid_pin.validation.readers import load_result, read_table, resolve_reference

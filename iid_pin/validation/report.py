@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from iid_pin.errors import UserError
-from iid_pin.io.atomic import atomic_path
+from iid_pin.base.errors import UserError
+from iid_pin.base.atomic import atomic_path, write_text_atomic
 from iid_pin.validation.align import Alignment, aligned_time, common_grid, common_window, resample, trial_span
 from iid_pin.validation.metrics import MetricError, compare
 from iid_pin.validation.quantities import JUMP_QUANTITIES, Trial, quantity_label
@@ -189,15 +189,6 @@ def table_markdown(rows: list[Comparison], meta: dict[str, str] | None = None,
     out.append("NRMSE: RMS(predicted - measured) / range(measured); r2: squared Pearson correlation; "
                "M, P, C: Geers (1984) magnitude, phase and combined errors (0 for identical curves).")
     return "\n".join(out) + "\n"
-
-
-def write_text_atomic(path, text: str) -> Path:
-    """Write text to path atomically (``iid_pin.io.atomic.atomic_path``), creating its folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as temp:
-        temp.write_text(text, encoding="utf-8", newline="")
-    return path
 
 
 def write_csv(rows: list[Comparison], path) -> Path:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from iid_pin.errors import UserError
+from iid_pin.base.errors import UserError
 from iid_pin.model.environment import move_stored_joints
 from iid_pin.result import Result, file_sha256
 from iid_pin.viz import style

@@ -311,7 +311,7 @@ def export_html(scene: Scene, out_path: str | os.PathLike, *, speed: float = 1.0
 
     Open ``OUT.html#t=0.3`` to show the pose at 0.3 s of motion, paused. Written atomically.
     """
-    from iid_pin.io.atomic import atomic_path
+    from iid_pin.base.atomic import atomic_path
     if speed <= 0:
         raise ValueError("speed must be positive")
     say = progress or (lambda line: None)

@@ -14,7 +14,7 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from iid_pin.io.atomic import atomic_path
+from iid_pin.base.atomic import atomic_path
 
 #: Figure width (inches) of one full-width figure, and height of one row of axes.
 FIGURE_WIDTH = 7.0

@@ -1,0 +1,1 @@
+"""Lowest layer: errors, strict TOML tables with did-you-mean, safe expressions, atomic writes."""

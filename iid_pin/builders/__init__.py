@@ -1,0 +1,1 @@
+"""The bundled human models, built as URDF from published parameters."""

@@ -1,0 +1,1 @@
+"""Pure optimizers: the IPOPT wrapper, scaling, Box's Complex method, outer criteria."""

@@ -1,0 +1,1 @@
+"""OpenSim models: .osim reading, import to URDF, export maps, OpenSim oracles."""

@@ -1,0 +1,219 @@
+"""Solve a problem spec and turn the solution into a Result."""
+
+from dataclasses import replace
+
+import numpy as np
+
+from iid_pin.problem.build import BuiltProblem, build_problem
+from iid_pin.problem.spec import ProblemSpec
+from iid_pin.result import Result, file_sha256, units_from_model
+from iid_pin.base.errors import UserError
+from iid_pin.nlp.ipopt import IpoptSolver, SolveOutcome
+from iid_pin.nlp.scaling import variable_scale
+from iid_pin.tasks import DERIVED_OUTPUTS, REPORTS
+
+FIXED_OUTPUTS = ("com", "com_velocity", "tau_muscle", "tau_contact", "tau_reserve")
+
+
+def worst_violations(built: BuiltProblem, g: np.ndarray, count: int = 5, tol: float = 1e-6) -> dict:
+    """The ``count`` most violated constraints by label, with the amount (in scaled units)."""
+    viol = np.maximum(np.maximum(built.lbg - g, g - built.ubg), 0.0)
+    order = np.argsort(-viol)[:count]
+    return {built.g_labels[i]: float(viol[i]) for i in order if viol[i] > tol}
+
+
+def _per_node(values: np.ndarray, shape: tuple) -> np.ndarray:
+    """(rows, K) column-major flattened point values -> (K, *shape)."""
+    K = values.shape[1]
+    if not shape:
+        return values.reshape(K)
+    return values.T.reshape((K,) + tuple(reversed(shape))).transpose([0] + list(range(len(shape), 0, -1)))
+
+
+def _muscle_fields(built, out) -> dict:
+    muscles = [e for e in built.elements if e.kind == "muscle"]
+    if not muscles or not muscles[0].names:
+        return {}
+    m = muscles[0]
+    meta = built.output_meta
+    return {"muscle_names": m.names,
+            **{field: _per_node(out[f"{m.name}_{key}"], meta[f"{m.name}_{key}"].shape)
+               for field, key in (("muscle_force", "force"), ("muscle_strength", "strength"),
+                                  ("muscle_length", "length"), ("muscle_moment_arm", "moment_arm"))}}
+
+
+def _contact_fields(built, out) -> dict:
+    """Contact arrays of every contact element: force, moment about its frame (zero for a point contact)
+    and centre of pressure (from the moment about the frame origin, for a contact that has one; else the
+    contact point itself)."""
+    contacts = [e for e in built.elements if e.kind == "contact" and f"{e.name}_force" in out]
+    if not contacts:
+        return {}
+    K = out["time"].shape[1]
+    forces = np.stack([out[f"{c.name}_force"].T for c in contacts], axis=1)
+    moments = np.stack([out.get(f"{c.name}_moment", np.zeros((3, K))).T for c in contacts], axis=1)
+    origins = np.stack([out.get(f"{c.name}_origin", out.get(f"{c.name}_position", np.zeros((3, K)))).T
+                        for c in contacts], axis=1)
+    fz = forces[:, :, 2]
+    loaded = fz > 1e-3 * built.body_weight
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx = np.where(loaded, -moments[:, :, 1] / fz, np.nan)
+    cop = origins.copy()
+    cop[:, :, 0] += np.nan_to_num(dx)
+    cop[~loaded] = np.nan
+    return {"contact_names": [c.name for c in contacts], "contact_force": forces, "contact_moment": moments,
+            "contact_cop": cop}
+
+
+def _declared_outputs(built, out) -> dict:
+    """Every element output that has no fixed Result field, by name with unit, dims and labels."""
+    fields = {"outputs": {}, "output_units": {}, "output_dims": {}, "output_labels": {}, "output_descriptions": {}}
+    for name, meta in built.output_meta.items():
+        if name in FIXED_OUTPUTS or name.startswith("cost_"):
+            continue
+        fields["outputs"][name] = _per_node(out[name], meta.shape)
+        fields["output_units"][name] = meta.unit
+        fields["output_dims"][name] = ["node", *meta.dims]
+        if meta.labels and meta.shape:
+            fields["output_labels"][name] = list(meta.labels)
+        fields["output_descriptions"][name] = meta.description
+    return fields
+
+
+def _with_outputs(result: Result, derived: dict) -> Result:
+    """``result`` with the task's derived outputs (name -> (values, unit, dims, labels, description)) added."""
+    fields = {k: dict(getattr(result, k)) for k in ("outputs", "output_units", "output_dims", "output_labels",
+                                                     "output_descriptions")}
+    for name, (values, unit, dims, labels, description) in derived.items():
+        if name in fields["outputs"]:
+            raise ValueError(f"derived output {name!r} clashes with an element output")
+        fields["outputs"][name] = np.asarray(values, float)
+        fields["output_units"][name] = unit
+        fields["output_dims"][name] = list(dims)
+        if labels:
+            fields["output_labels"][name] = list(labels)
+        fields["output_descriptions"][name] = description
+    return replace(result, **fields)
+
+
+def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
+    """Evaluate every exported quantity at the solution (or last iterate)."""
+    out = {k: np.array(v) for k, v in built.extract.call({"x": outcome.x}).items()}
+    terms = np.array(built.objective_terms(outcome.x)).ravel()
+    gravity = np.array(built.human.pin_model.gravity.linear).ravel()
+    joint_units, q_units = units_from_model(built.human.pin_model)
+    spec = built.spec
+    result = Result(
+        time=out["time"].ravel(), joint_names=built.joint_names, joint_units=joint_units, q_units=q_units,
+        q=out["q"].T, v=out["v"].T, a=out["a"].T,
+        tau_muscle=out["tau_muscle"].T, tau_contact=out["tau_contact"].T, tau_reserve=out["tau_reserve"].T,
+        com_position=out["com"].T, com_velocity=out["com_velocity"].T, objective=outcome.objective,
+        **_muscle_fields(built, out), **_contact_fields(built, out), **_declared_outputs(built, out),
+        parameters={n: float(outcome.x[i]) for n, i in built.parameter_index.items()},
+        parameter_units={p.name: p.unit for p in spec.parameters},
+        parameter_free={p.name: p.free for p in spec.parameters},
+        reports=list(spec.reports),
+        objective_terms=dict(zip(built.term_names, terms.tolist())),
+        constraint_violations=worst_violations(built, outcome.g),
+        solver="ipopt", status=outcome.status, converged=outcome.success, iterations=outcome.iterations,
+        wall_time=outcome.wall_time, transcription=spec.method, n_intervals=spec.intervals,
+        midpoint_acceleration=built.midpoint_acceleration,
+        problem_text=spec.text, problem_path=str(spec.path), model_path=str(spec.urdf),
+        model_sha256=file_sha256(spec.urdf), subject=spec.subject, gravity=gravity,
+    )
+    for report in spec.reports:
+        if report in DERIVED_OUTPUTS:
+            result = _with_outputs(result, DERIVED_OUTPUTS[report](result, built))
+    summary, units = {}, {}
+    for report in spec.reports:
+        values, value_units = REPORTS[report](result, built)
+        summary.update(values)
+        units.update(value_units)
+    summary["objective"] = float(outcome.objective)
+    units["objective"] = "1"
+    return replace(result, summary=summary, summary_units=units)
+
+
+class PreparedProblem:
+    """A problem built (model, derivatives, compiled code, IPOPT instance) once and solved many times with
+    new parameter values and warm starts. ``stop``: a threading.Event that ends a running solve."""
+
+    def __init__(self, built: BuiltProblem, stop=None):
+        self.built = built
+        scale = variable_scale(built.lbx, built.ubx) if built.spec.solver.get("scaling", "none") == "bounds" else None
+        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, built.spec.solver, built.nlp_options, stop, scale)
+        self.last_x = None
+
+    def bounds(self, parameters: dict | None) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx with the given parameters fixed at their values (others as the problem declares)."""
+        lbx, ubx = self.built.lbx.copy(), self.built.ubx.copy()
+        for name, value in (parameters or {}).items():
+            if name not in self.built.parameter_index:
+                known = ", ".join(self.built.parameter_index) or "(none)"
+                raise UserError(f"unknown parameter {name!r}; the problem's parameters: {known}",
+                                file=self.built.spec.path, key="parameters")
+            if not np.isfinite(value):
+                raise UserError(f"parameter {name!r} must be finite, got {value!r}", key="parameters")
+            i = self.built.parameter_index[name]
+            lbx[i] = ubx[i] = float(value)
+        return lbx, ubx
+
+    def solve(self, parameters: dict | None = None, warm_start: np.ndarray | None = None, out=None) -> Result:
+        """Solve with ``parameters`` fixed at the given values, from ``warm_start`` (a previous solution
+        vector, e.g. ``last_x``) or the built initial guess. The solution vector is kept in ``last_x``."""
+        lbx, ubx = self.bounds(parameters)
+        x0 = self.built.x0 if warm_start is None else np.asarray(warm_start, float)
+        x0 = np.clip(x0, lbx, ubx)
+        spec = self.built.spec
+        outcome = self.solver.run(x0, lbx, ubx, progress_every=spec.solver.get("print_every", 10), out=out,
+                                  warm=warm_start is not None)
+        self.last_x = self.built.last_x = outcome.x
+        return result_from_solution(self.built, outcome)
+
+
+COARSE_FACTOR = 6      # the warm-start mesh has N/6 intervals
+MIN_WARM_START = 24    # meshes finer than this are warm-started from a coarse solve
+
+
+def coarse_guess(spec: ProblemSpec, out=None, stop=None):
+    """Solve the same problem on a coarse collocation mesh, as the initial guess for the fine one
+    (mesh continuation). Returns (result, guess) of the coarse solve, or (None, None) when the mesh is too
+    small to be worth it; the result is not converged when the coarse solve failed or was stopped."""
+    if spec.intervals < MIN_WARM_START:
+        return None, None
+    # B-spline problems start from a coarse Hermite–Simpson solve (their control points are fitted to it)
+    method = "hermite_simpson" if spec.method == "bspline" else spec.method
+    coarse = replace(spec, intervals=max(8, spec.intervals // COARSE_FACTOR), method=method)
+    prepared = PreparedProblem(build_problem(coarse), stop)
+    result = prepared.solve(out=None)
+    if out is not None:
+        print(f"warm start: {coarse.intervals} intervals, {result.iterations} iterations, "
+              f"{result.wall_time:.1f} s, {result.status}", file=out, flush=True)
+    return result, prepared.built.guess_at(prepared.last_x)
+
+
+def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=None,
+                  stop=None) -> tuple[Result, BuiltProblem]:
+    """Build, solve and read back one problem; the Result says whether it converged.
+
+    With ``warm_start`` a fine collocation mesh starts from the solution on a mesh six times coarser (the
+    reported wall time and iterations include both solves); ``guess`` (a build.Guess) starts from a given
+    solution instead. ``stop``: a threading.Event that ends the solve at the next iteration."""
+    coarse = None
+    if guess is None and warm_start:
+        coarse, coarse_x = coarse_guess(spec, out, stop)
+        if coarse is not None and coarse.status == "Interrupted_By_User":
+            return coarse, None               # Ctrl-C during the warm start: keep what we have
+        guess = coarse_x if coarse is not None and coarse.converged else None
+        coarse = coarse if guess is not None else None
+    built = build_problem(spec, guess=guess)
+    if out is not None:
+        n_x, n_g = built.nlp["x"].shape[0], built.nlp["g"].shape[0]
+        print(f"{spec.name}: {spec.method}, {spec.intervals} intervals, {n_x} variables, "
+              f"{n_g} constraints", file=out, flush=True)
+    prepared = PreparedProblem(built, stop)
+    result = prepared.solve(warm_start=built.x0 if guess is not None else None, out=out)
+    if coarse is not None:
+        result = replace(result, iterations=result.iterations + coarse.iterations,
+                         wall_time=result.wall_time + coarse.wall_time)
+    return result, built

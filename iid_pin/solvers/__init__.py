@@ -1,1 +1,0 @@
-"""iid_pin.solvers"""

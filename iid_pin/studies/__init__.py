@@ -1,0 +1,1 @@
+"""Studies built on the product: benchmarks, the Moco harness, method comparisons."""
