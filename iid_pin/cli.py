@@ -42,13 +42,15 @@ def _print_summary(result, out_path, out=None) -> None:
 def run_solve(args) -> int:
     """``iid-pin solve``: build and solve one problem file (through its outer loop if it has one), write its
     HDF5 result."""
+    from dataclasses import replace
+
     from iid_pin.io.hdf5 import write_result
     from iid_pin.solve.driver import solve_problem
     from iid_pin.problem.spec import load_problem
 
     spec = load_problem(args.problem, intervals=args.intervals, method=args.transcription, overrides=args.overrides)
     if args.no_compile:
-        spec.solver["compile"] = False
+        spec = replace(spec, solver=replace(spec.solver, compile=False))
     out_path = Path(args.output) if args.output else Path("results") / f"{Path(args.problem).stem}.h5"
     if out_path.parent and not out_path.parent.exists():
         out_path.parent.mkdir(parents=True, exist_ok=True)

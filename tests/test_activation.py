@@ -40,8 +40,8 @@ def pair(tmp_path_factory):
     (both are non-convex: started apart they may end in different local optima)."""
     tmp = tmp_path_factory.mktemp("activation")
     term = f'[[constraint]]\nterm = "activation_dynamics"\nactivation_time = {T_ACT}\ndeactivation_time = {T_DEACT}\n'
-    limited, built = _solve(_problem(tmp, term))
-    free, _ = _solve(_problem(tmp, ""), guess=built.guess_at(built.last_x))
+    limited, prepared = _solve(_problem(tmp, term))
+    free, _ = _solve(_problem(tmp, ""), guess=prepared.guess())
     return free, limited
 
 

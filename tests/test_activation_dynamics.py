@@ -223,7 +223,8 @@ def test_compliant_tendons_in_a_solved_jump(tmp_path):
     from iid_pin.model.muscles import DG_TENDON, tendon_stiffness
 
     muscles = 'activation = "dynamics"\ncompliant_tendon = ["soleus", "gastroc", "vasti"]\n'
-    result, built = solve_problem(load_problem(_problem(tmp_path, muscles), intervals=12, method="trapezoidal"))
+    result, prepared = solve_problem(load_problem(_problem(tmp_path, muscles), intervals=12, method="trapezoidal"))
+    built = prepared.built
     assert result.converged, result.status
     names = result.output_labels["muscles_tendon_force"]       # in the model's order
     assert sorted(names) == ["gastroc", "soleus", "vasti"]

@@ -81,9 +81,9 @@ def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
     activations, and is below the peak of the jump that does not minimize it."""
     goal = '\n[[objective]]\nterm = "max_max"\nname = "peak_activity"\nweight = 0.05\n'
     path = _svj(tmp_path, goal)
-    result, built = solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"))
+    result, prepared = solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"))
     assert result.converged
-    s = built.last_x[built.goal_variable_index["peak_activity_s"]][0]
+    s = prepared.last_x[prepared.built.layout.slice("goal", "peak_activity_s")][0]
     activation = result.muscle_force / result.muscle_strength
     assert s == pytest.approx(activation.max(), abs=1e-6)
     assert result.objective_terms["peak_activity"] == pytest.approx(0.05 * s, rel=1e-9)
@@ -211,7 +211,7 @@ def test_min_max_of_a_held_arm_is_known(tmp_path, term):
     loads them unequally, so its peak is higher."""
     (tmp_path / "held_arm.urdf").write_text(HELD_ARM)
     (tmp_path / "hold.toml").write_text(HOLD.format(term=term))
-    result, built = solve_problem(load_problem(tmp_path / "hold.toml"), warm_start=False)
+    result, _ = solve_problem(load_problem(tmp_path / "hold.toml"), warm_start=False)
     assert result.converged, result.status
     arms = result.muscle_moment_arm[0, :, 0]
     strength = result.muscle_strength[0]

@@ -27,7 +27,8 @@ I, B = 0.02, 0.37
 @pytest.fixture(scope="module")
 def solved():
     spec = load_problem(PROBLEM, intervals=12, overrides=FAST)
-    result, built = solve_problem(spec, warm_start=False)
+    result, prepared = solve_problem(spec, warm_start=False)
+    built = prepared.built
     assert result.converged, result.status
     return result, built
 

@@ -19,7 +19,7 @@ def test_lifted_derivatives_match_casadi(problem, method):
     spec = load_problem(ROOT / "problems" / f"{problem}.toml", intervals=6, method=method)
     built = build_problem(spec)   # compiled point functions (native.py) when a C compiler is found
     # CasADi's own derivatives need the point function as SX (a compiled one has no second derivatives)
-    reference = build_problem(dataclasses.replace(spec, solver={**spec.solver, "compile": False}))
+    reference = build_problem(dataclasses.replace(spec, solver=dataclasses.replace(spec.solver, compile=False)))
     auto = ca.nlpsol("auto", "ipopt", reference.nlp, {"print_time": False, "ipopt": {"print_level": 0}})
     rng = np.random.default_rng(1)
     x = built.x0 + 0.05 * rng.standard_normal(len(built.x0))

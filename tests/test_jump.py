@@ -21,8 +21,8 @@ INTERVALS = 50
 
 def _solve(name, method="hermite_simpson", intervals=INTERVALS):
     spec = load_problem(ROOT / "problems" / f"{name}.toml", intervals=intervals, method=method)
-    result, built = solve_problem(spec, out=None)
-    return result, built
+    result, prepared = solve_problem(spec, out=None)
+    return result, prepared.built
 
 
 @pytest.fixture(scope="module")

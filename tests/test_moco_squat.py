@@ -217,8 +217,9 @@ def test_moco_solution_as_our_guess(tmp_path):
     from iid_pin.solve.driver import solve_problem
 
     spec = load_problem(PROBLEM, intervals=4, overrides=["solver.compile=false"])
-    result, built = solve_problem(spec, out=None, warm_start=False)
-    template = built.guess_at(built.last_x)
+    result, prepared = solve_problem(spec, out=None, warm_start=False)
+    built = prepared.built
+    template = prepared.guess()
     out, names = template.outputs, built.elements[0].names
     labels, columns = [], []
     for c, prefix in COORDINATES.items():

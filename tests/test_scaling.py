@@ -27,7 +27,7 @@ def test_scaled_derivatives_equal_casadi_on_the_scaled_problem():
     d = variable_scale(built.lbx, built.ubx)
     assert d.max() >= 100.0                     # accelerations: the scaling does something here
     nlp, ours = scaled_nlp(built.nlp, built.nlp_options, d)
-    reference = build_problem(dataclasses.replace(spec, solver={**spec.solver, "compile": False}))
+    reference = build_problem(dataclasses.replace(spec, solver=dataclasses.replace(spec.solver, compile=False)))
     auto_nlp, _ = scaled_nlp(reference.nlp, {}, d)
     auto = ca.nlpsol("auto", "ipopt", auto_nlp, {"print_time": False, "ipopt": {"print_level": 0}})
     rng = np.random.default_rng(3)
@@ -48,7 +48,7 @@ def test_scaled_and_unscaled_solves_reach_the_same_optimum():
                         overrides=["forces.muscles.activation=bound"])
     results = {}
     for scaling in ("bounds", "none"):
-        built = build_problem(dataclasses.replace(spec, solver={**spec.solver, "scaling": scaling}))
+        built = build_problem(dataclasses.replace(spec, solver=dataclasses.replace(spec.solver, scaling=scaling)))
         results[scaling] = PreparedProblem(built).solve()
     scaled, plain = results["bounds"], results["none"]
     assert scaled.converged and plain.converged

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from iid_pin.nlp.options import SolverOptions
 from iid_pin.nlp.scaling import scaled_nlp
 
 
@@ -98,7 +99,7 @@ class IpoptSolver:
     iteration and still returns its last iterate; signal handling belongs to the caller (the CLI), so a
     solver can run off the main thread."""
 
-    def __init__(self, nlp: dict, lbg, ubg, options: dict, derivatives: dict | None = None, stop=None,
+    def __init__(self, nlp: dict, lbg, ubg, options: SolverOptions, derivatives: dict | None = None, stop=None,
                  scale: np.ndarray | None = None):
         self.scale = np.ones(nlp["x"].numel()) if scale is None else np.asarray(scale, float)
         if scale is not None:
@@ -121,10 +122,10 @@ class IpoptSolver:
             nx, ng = self.nlp["x"].shape[0], self.nlp["g"].shape[0]
             progress = _Progress(nx, ng, self.lbg, self.ubg, progress_every, out)
             ipopt_options = {
-                "print_level": 0, "sb": "yes", "max_iter": self.options.get("max_iter", 3000),
-                "tol": self.options.get("tol", 1e-8), "linear_solver": self.options.get("linear_solver", "mumps"),
-                "mu_strategy": "adaptive", "constr_viol_tol": self.options.get("tol", 1e-8),
-                **(self._mumps_options(nx + ng) if self.options.get("linear_solver", "mumps") == "mumps" else {}),
+                "print_level": 0, "sb": "yes", "max_iter": self.options.max_iter,
+                "tol": self.options.tol, "linear_solver": self.options.linear_solver,
+                "mu_strategy": "adaptive", "constr_viol_tol": self.options.tol,
+                **(self._mumps_options(nx + ng) if self.options.linear_solver == "mumps" else {}),
                 **(WARM_START if warm else {}),
             }
             solver = ca.nlpsol("iid_pin_nlp", "ipopt", self.nlp, {

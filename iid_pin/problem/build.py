@@ -1,14 +1,15 @@
 """Build one IPOPT NLP from a problem spec: coordinates and their transcription, force elements at every
 constraint point, goals, and parameters.
 
-Decision variables: the transcription's variables (optimized coordinates), the final time T, every force
-element's per-point variables, the goals' own variables and the parameters (fixed ones have equal
-bounds, so a new value needs no rebuild). At every point: rnea(q, v, a) = Σ_e τ_e (all nv rows) and each
-element's rows; the goals add their costs and constraints.
+Decision variables (a VariableLayout of named blocks): the transcription's variables (optimized
+coordinates), the final time T, the B-spline and dependent coordinates' own variables, every force element's
+per-point variables, the goals' own variables and the parameters (fixed ones have equal bounds, so a new value
+needs no rebuild). At every point: rnea(q, v, a) = Σ_e τ_e (all nv rows) and each element's rows; the goals add
+their costs and constraints.
 """
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -23,8 +24,9 @@ from iid_pin.model.environment import environment_joints, graded_gravity, move_e
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
 from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of, spline_rows
-from iid_pin.problem.dependent import check_partition, consistent_guess, dependent_motion
+from iid_pin.problem.dependent import DependentMotion, check_partition, consistent_guess, dependent_motion
 from iid_pin.problem.derivatives import lifted_derivatives
+from iid_pin.problem.layout import VariableLayout, block
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
 from iid_pin.problem.spline_design import check_bounds, control_names
@@ -53,6 +55,16 @@ class Guess:
         return np.array([np.interp(tau, self.tau, row) for row in values]).reshape(len(values), len(tau))
 
 
+@dataclass(frozen=True)
+class ReadBack:
+    """Functions of the decision vector that give what a Result exports."""
+
+    extract: ca.Function          # x -> named per-point quantities
+    objective_terms: ca.Function  # x -> weighted value of each term
+    term_names: list
+    output_meta: dict             # output name -> PointOutput (unit, dims, shape, labels)
+
+
 @dataclass
 class BuiltProblem:
     """The NLP and everything needed to read a solution back."""
@@ -62,57 +74,181 @@ class BuiltProblem:
     elements: list
     nlp: dict
     nlp_options: dict            # nlpsol options: the lifted derivative Functions
-    x0: np.ndarray
-    lbx: np.ndarray
-    ubx: np.ndarray
+    layout: VariableLayout       # x by named blocks, with its bounds and starting guess
     lbg: np.ndarray
     ubg: np.ndarray
     g_labels: list
-    extract: ca.Function         # x -> named per-point quantities
-    objective_terms: ca.Function  # x -> weighted value of each term
-    term_names: list
+    readback: ReadBack
     joint_names: list
-    output_meta: dict            # output name -> PointOutput (unit, dims, shape, labels)
-    parameter_index: dict        # parameter name -> index in x
-    goal_variable_index: dict    # goal variable name -> slice in x
     tau: np.ndarray
     body_weight: float
     standing_com: np.ndarray
     midpoint_acceleration: str = ""     # Hermite–Simpson's midpoint scheme as built ("free"/"linear"), else ""
-    last_x: np.ndarray | None = None     # the decision vector of the last solve of this build, if any
+
+    @property
+    def x0(self) -> np.ndarray:
+        return self.layout.guess
+
+    @property
+    def lbx(self) -> np.ndarray:
+        return self.layout.lower
+
+    @property
+    def ubx(self) -> np.ndarray:
+        return self.layout.upper
+
+    def parameters(self, x: np.ndarray) -> dict:
+        """parameter name -> its value in ``x``."""
+        return self.layout.entries(x, "parameters")
 
     def guess_at(self, x: np.ndarray) -> Guess:
         """The solution ``x`` as a Guess for another mesh of the same problem."""
-        out = {k: np.array(v) for k, v in self.extract.call({"x": x}).items()}
+        out = {k: np.array(v) for k, v in self.readback.extract.call({"x": x}).items()}
         return Guess(self.tau, float(out["time"].ravel()[-1]), out["q"], out["v"], out["a"], out,
-                     {n: x[s] for n, s in self.goal_variable_index.items()},
-                     {n: float(x[i]) for n, i in self.parameter_index.items()})
+                     {n: x[s] for n, s in self.layout.group("goal").items()}, self.parameters(x))
 
 
-def _goal_guesses(spec: ProblemSpec) -> dict:
+@dataclass(frozen=True)
+class _Model:
+    """The loaded model, its symbolic dynamics, the person-only dynamics (for the COM) and body weight."""
+
+    human: object
+    sym: SymbolicDynamics
+    person: SymbolicDynamics
+    body_weight: float
+    g: float
+    env_columns: list            # velocity indices of the environment's joints
+
+    @property
+    def pin(self):
+        return self.human.pin_model
+
+
+@dataclass(frozen=True)
+class _Joints:
+    """The model's coordinates: names, the collocated ones (indices), fixed values and supports."""
+
+    names: list
+    free: list
+    fixed_values: np.ndarray
+    supports: list               # velocity indices whose inverse-dynamics rows the environment carries
+
+
+@dataclass(frozen=True)
+class _Posture:
+    """``[initial]`` and ``[final_guess]``: joint -> value, and the joints free at the start."""
+
+    start: dict
+    free: list
+    end: dict
+
+
+@dataclass(frozen=True)
+class _Dependent:
+    """Dependent coordinates: their indices, the position-level loops that close them, limits and variables."""
+
+    joints: list
+    loops: list
+    limits: np.ndarray           # (n, 2)
+    motion: DependentMotion
+
+
+@dataclass
+class _Motions:
+    """How every coordinate moves: (q, v, a) rows and what the explicit ones add to the NLP."""
+
+    explicit: dict               # coordinate index -> (q, v, a) rows of a non-collocated coordinate
+    named: dict                  # coordinate name -> motion of a prescribed or Fourier coordinate
+    fourier_q: dict              # coordinate index -> q row to keep within the joint limits
+    splines: list = field(default_factory=list)   # Blocks of the B-spline control points
+    holds: list = field(default_factory=list)     # ConstraintBlocks: B-splines held at the initial posture
+    dependent: _Dependent | None = None
+    optimized: list = field(default_factory=list)  # indices of the coordinates with decision variables
+    Q: ca.MX = None
+    V: ca.MX = None
+    A: ca.MX = None
+
+
+def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem:
+    """Turn a checked problem spec into an NLP ready for IPOPT; ``guess`` (a previous solution of the same
+    problem, e.g. on a coarser mesh) replaces the straight-line initial guess."""
+    model = _model(spec)
+    posture = _Posture(spec.initial_posture, spec.initial_free, spec.final_guess)
+    hints = _goal_guesses(spec.goals, spec.path)
+    joints = _joints(spec, model, hints)
+    elements = _build_elements(spec.elements, model, joints, spec.path)
+    element_bounds = _element_bounds(elements)
+    bounds = _joint_bounds(spec, model.pin, joints.names, joints.free, element_bounds, hints)
+    duration_guess = _warm_profile(bounds, joints.free, guess, spec.duration_guess, spec.duration_min,
+                                   spec.duration_max)
+    pm = assemble(elements, model.sym, model.person, model.body_weight, [p.name for p in spec.parameters])
+    midpoints = _midpoint_acceleration(spec.midpoint_acceleration, spec.method, elements, spec.path)
+    T = ca.MX.sym("T")
+    traj = _trajectory(spec, bounds, T, duration_guess, _releases_final(spec.goals, spec.method, elements), midpoints)
+    params = ca.MX.sym("parameters", len(spec.parameters))
+    param_symbols = {p.name: params[i] for i, p in enumerate(spec.parameters)}
+    motions = _motions(spec.coordinates, joints, model.pin, element_bounds, posture, bounds, traj, T, param_symbols,
+                       elements, guess, spec.path)
+    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, traj.n_points) for name, b in pm.variables]
+    time_row = T * ca.DM(traj.tau).T
+    Z = ca.vertcat(motions.Q, motions.V, motions.A, ca.vertcat(*element_vars) if element_vars else ca.MX(0, traj.n_points),
+                   time_row, ca.repmat(params, 1, traj.n_points))
+
+    ctx = _goal_context(traj, T, motions, joints, model, elements, pm, param_symbols, posture.free)
+    term_values, term_names = _goal_terms(spec.goals, ctx, pm.costs, spec.path)
+    for _, _, derivative in pm.states:
+        ctx.output(derivative)
+    requested = list(ctx.requested)
+    point, sizes = point_function(pm, requested)
+    y_sym = ca.MX.sym("physics", sum(sizes), traj.n_points)
+    blocks, pieces = _point_blocks(pm, traj, joints.names, requested, sizes, y_sym, joints.supports)
+    blocks += _held_start(traj, joints, bounds, posture.free) + motions.holds
+    blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
+    blocks += _coordinate_blocks(spec.coordinates, spec.path, joints.names, model.pin, motions, ctx.point_labels(),
+                                 [int(k) for k in traj.nodes])
+    blocks += ctx.blocks
+    in_points = _in_points([ctx.requested[n] for n in requested], [pieces[n] for n in requested])
+    objective, term_exprs = (in_points([e])[0] for e in (ca.sum1(ca.vertcat(*term_values)), ca.vertcat(*term_values)))
+    g_lifted = ca.vertcat(*in_points([b.expr for b in blocks]))
+    g_labels = [label for b in blocks for label in b.labels]
+    assert len(g_labels) == g_lifted.shape[0], "constraint labels out of step with rows"
+
+    layout = _decision_vector(traj, T, duration_guess, (spec.duration_min, spec.duration_max), motions,
+                              _element_blocks(pm, element_vars, elements, guess, traj), ctx.variables,
+                              spec.parameters, params, guess)
+    if motions.dependent is not None:
+        layout = _close_loops(layout, motions, spec.path)
+    # the label names generated C functions: only identifier characters (a URDF may be called "model.v2.urdf")
+    label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.compile else None
+    objective, g_expr, y_value, derivatives = lifted_derivatives(layout.x, objective, g_lifted, y_sym, Z, point, label)
+    readback = _readback(layout.x, pm, Z, time_row, motions, traj.n_points,
+                         ca.substitute([term_exprs], [y_sym], [y_value])[0], term_names)
+    return BuiltProblem(
+        spec=spec, human=model.human, elements=elements, nlp={"x": layout.x, "f": objective, "g": g_expr},
+        nlp_options=derivatives, layout=layout, lbg=np.concatenate([b.lower for b in blocks]),
+        ubg=np.concatenate([b.upper for b in blocks]), g_labels=g_labels, readback=readback, joint_names=joints.names,
+        tau=traj.tau, body_weight=model.body_weight, standing_com=np.array(model.person.com(joints.fixed_values)).ravel(),
+        midpoint_acceleration=midpoints)
+
+
+# --- model, joints, elements ---
+
+def _goal_guesses(goals: list, path) -> dict:
     """joint -> (start, end) guesses that goals give (``Goal.guess``: a goal that sets where a joint starts and
     ends); such joints need no [initial] posture."""
     hints = {}
-    for gs in spec.goals:
+    for gs in goals:
         hook = GOALS[gs.term].guess
         if hook is not None:
             try:
                 hints.update(hook(gs.params))
             except KeyError as exc:
-                raise UserError(f"{exc.args[0]}", file=spec.path, key=gs.key) from None
+                raise UserError(f"{exc.args[0]}", file=path, key=gs.key) from None
     return hints
 
 
-def _joint_layout(spec: ProblemSpec, model, hinted=frozenset()):
-    """Coordinate names (1-dof joints) and the indices of the optimized ones (``hinted``: joints whose guess a
-    goal gives)."""
-    if model.nq != model.nv:
-        raise UserError("the NLP supports models whose joints all have nq = nv (no free-flyer or "
-                        "continuous joints); model a floating root as prismatic + revolute joints",
-                        file=spec.urdf)
-    names = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv == 1]
-    if len(names) != model.nv:
-        raise UserError("every joint must have exactly one degree of freedom", file=spec.urdf)
+def _check_joint_names(spec: ProblemSpec, names: list) -> None:
+    """Every joint that the file names (fixed, postures, free, coordinates) is a joint of the model."""
     known = set(names)
     for key, joints in (("model.fixed_joints", spec.fixed_joints), ("initial.posture_deg", spec.initial_posture),
                         ("final_guess.posture_deg", spec.final_guess), ("initial.free", spec.initial_free)):
@@ -126,6 +262,19 @@ def _joint_layout(spec: ProblemSpec, model, hinted=frozenset()):
                 what = f"joint {joint!r} in the combination" if c.combination else f"{joint!r} is not a joint"
                 raise UserError(f"{what}; the model's joints: {', '.join(names)} (a table that drives a "
                                 "combination of joints needs 'combination')", file=spec.path, key=c.key)
+
+
+def _joint_layout(spec: ProblemSpec, model, hinted=frozenset()):
+    """Coordinate names (1-dof joints) and the indices of the optimized ones (``hinted``: joints whose guess a
+    goal gives)."""
+    if model.nq != model.nv:
+        raise UserError("the NLP supports models whose joints all have nq = nv (no free-flyer or "
+                        "continuous joints); model a floating root as prismatic + revolute joints",
+                        file=spec.urdf)
+    names = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv == 1]
+    if len(names) != model.nv:
+        raise UserError("every joint must have exactly one degree of freedom", file=spec.urdf)
+    _check_joint_names(spec, names)
     explicit = {c.name for c in spec.coordinates if not c.combination and c.parameterization != "collocated"}
     for c in spec.coordinates:
         if c.solve_for:
@@ -147,6 +296,283 @@ def _joint_layout(spec: ProblemSpec, model, hinted=frozenset()):
                             "or fix it in model.fixed_joints)", file=spec.path, key="initial.posture_deg")
     return names, free
 
+
+def _joints(spec: ProblemSpec, model: _Model, hints: dict) -> _Joints:
+    """The coordinates' layout: names, free ones, fixed values (fixed joints and fixed coordinates), supports."""
+    names, free = _joint_layout(spec, model.pin, frozenset(hints))
+    fixed_given = {**spec.fixed_joints, **{c.name: c.value for c in spec.coordinates if c.parameterization == "fixed"}}
+    supports = _supports(fixed_given, model, names, spec.urdf, spec.path)
+    return _Joints(names, free, np.array([fixed_given.get(n, 0.0) for n in names]), supports)
+
+
+def _supports(fixed_given: dict, model: _Model, names: list, urdf, path) -> list:
+    """Velocity indices of the supports: fixed coordinates of environment joints (e.g. a wheel's centre and radius).
+    The environment's structure carries whatever generalized force they need, so their inverse-dynamics rows
+    are not imposed. Every fixed value must lie within its joint's limits."""
+    for name, value in fixed_given.items():
+        if name not in names:
+            continue
+        lo, hi = _limits(model.pin, names.index(name))
+        if not lo - 1e-12 <= value <= hi + 1e-12:
+            unit = "m" if model.pin.joints[model.pin.getJointId(name)].shortname().startswith("JointModelP") else "rad"
+            raise UserError(f"{name} = {value:g} {unit} is outside the joint's range [{lo:g}, {hi:g}] {unit} "
+                            f"({urdf.name})", file=path, key=f"model.fixed_joints.{name}")
+    return [i for i in model.env_columns if names[i] in fixed_given]
+
+
+def _build_elements(specs: list, model: _Model, joints: _Joints, path) -> list:
+    """The force elements of ``[forces]``, built on the model."""
+    context = ModelContext(model.sym, joints.names, model.human.muscles, model.body_weight, model.g,
+                           joints.fixed_values.copy(), path, model.human.couplers)
+    return [ELEMENTS[e.element].build(e.name, e.settings, context, e.key) for e in specs]
+
+
+def _element_bounds(elements: list) -> dict:
+    """joint -> (lower, upper) that the elements put on coordinates (either None)."""
+    bounds = {}
+    for e in elements:
+        bounds.update(getattr(e, "coordinate_bounds", dict)())
+    return bounds
+
+
+def _warm_profile(bounds: JointBounds, free: list, guess: Guess | None, duration: float, low: float,
+                  high: float) -> float:
+    """The duration guess; with a previous solution, its T (within the bounds) and its motion of the free
+    coordinates as the transcription's starting profile."""
+    if guess is None:
+        return duration
+    bounds.profile = lambda tau: tuple(guess.at(x[free], tau) for x in (guess.q, guess.v, guess.a))
+    return float(np.clip(guess.duration, low, high))
+
+
+# --- explicit motions: prescribed, Fourier, B-spline, dependent, solved-for ---
+
+def _motions(coordinates: list, joints: _Joints, model, element_bounds: dict, posture: _Posture, bounds: JointBounds,
+             traj, T: ca.MX, param_symbols: dict, elements: list, guess: Guess | None, path) -> _Motions:
+    """Every coordinate's (q, v, a) rows: collocated, fixed, or moved explicitly by its parameterization."""
+    names = joints.names
+    named = {c.name: explicit_motion(c, traj.tau, T, param_symbols, path)
+             for c in coordinates if c.parameterization in ("prescribed", "fourier")}
+    explicit = {names.index(n): m for n, m in named.items() if n in names}
+    fourier_q = {names.index(c.name): named[c.name][0] for c in coordinates
+                 if c.parameterization == "fourier" and c.name in names}
+    motions = _Motions(explicit, named, fourier_q)
+    _bspline_motions(motions, coordinates, names, model, element_bounds, posture, traj.tau, T, param_symbols, guess,
+                     path)
+    motions.dependent = _dependent(coordinates, elements, names, model, bounds, posture, traj, guess, path)
+    dependent_joints = [] if motions.dependent is None else motions.dependent.joints
+    if motions.dependent is not None:
+        explicit.update(motions.dependent.motion.rows)
+    motions.optimized = sorted(joints.free + dependent_joints
+                               + [names.index(c.name) for c in coordinates if c.parameterization == "bspline"])
+    for c in coordinates:       # in file order: a combination may use a joint solved for above it
+        if c.solve_for:
+            j = names.index(c.solve_for)
+            explicit[j] = _solved_joint(c, named[c.name], *_matrices(traj, joints, explicit), names)
+            if c.parameterization == "fourier":
+                fourier_q[j] = explicit[j][0]
+    motions.Q, motions.V, motions.A = _matrices(traj, joints, explicit)
+    return motions
+
+
+def _bspline_motions(motions: _Motions, coordinates: list, names: list, model, element_bounds: dict,
+                     posture: _Posture, tau, T, param_symbols: dict, guess: Guess | None, path) -> None:
+    """B-spline coordinates into ``motions``: a designed one from its control-point parameters, the others from
+    control points of their own (a block each, held at the initial posture unless free there)."""
+    for c in coordinates:
+        if c.parameterization != "bspline":
+            continue
+        i = names.index(c.name)
+        if c.design:
+            check_bounds(c, *_limits(model, i), element_bounds.get(c.name, (None, None))[0], path)
+            motions.explicit[i] = spline_rows(c, tau, T, ca.horzcat(*[param_symbols[n] for n in control_names(c)]))
+            continue
+        lo, hi = _element_limits(*_limits(model, i), element_bounds.get(c.name))
+        start = posture.start.get(c.name, 0.0)
+        previous = guess.at(guess.q[i], tau) if guess is not None else None
+        sym_c, c_lo, c_hi, c_guess, rows = bspline_motion(c, tau, T, lo, hi, start, posture.end.get(c.name, start),
+                                                           previous)
+        motions.explicit[i] = rows
+        motions.splines.append(block("spline", c.name, sym_c, c_lo, c_hi, c_guess))
+        if c.name in posture.start and c.name not in posture.free:
+            motions.holds.append(ConstraintBlock.equal(f"initial {c.name}", sym_c[0] - start, [f"initial {c.name}"]))
+
+
+def _dependent(coordinates: list, elements: list, names: list, model, bounds: JointBounds, posture: _Posture, traj,
+               guess: Guess | None, path) -> _Dependent | None:
+    """The dependent coordinates' variables (None without any), after checking that the position-level loops
+    determine them."""
+    joints = [names.index(c.name) for c in coordinates if c.parameterization == "dependent"]
+    loops = [e for e in elements if e.kind == "loop" and getattr(e, "level", "") == "position"]
+    check_partition(joints, loops, names, path)
+    if not joints:
+        return None
+    limits = np.array([_limits(model, j) for j in joints])
+    previous = None if guess is None else tuple(guess.at(x[joints], traj.tau) for x in (guess.q, guess.v, guess.a))
+    motion = dependent_motion(joints, traj.n_points, limits[:, 0], limits[:, 1],
+                              [posture.start[names[j]] for j in joints], bounds.v_max, bounds.a_max, previous)
+    return _Dependent(joints, loops, limits, motion)
+
+
+def _matrices(traj, joints: _Joints, explicit: dict) -> tuple:
+    """(Q, V, A), each (n, K): collocated rows from the transcription, explicit rows, fixed values."""
+    K, zeros = traj.n_points, np.zeros(len(joints.names))
+    return tuple(_full_matrix(level, joints.free, fixed, K, {i: m[k] for i, m in explicit.items()})
+                 for k, (level, fixed) in enumerate(((traj.q, joints.fixed_values), (traj.v, zeros), (traj.a, zeros))))
+
+
+# --- goals ---
+
+def _goal_context(traj, T: ca.MX, motions: _Motions, joints: _Joints, model: _Model, elements: list, pm,
+                  param_symbols: dict, initial_free: list) -> GoalContext:
+    """What the goals are written in: the trajectory and the per-point outputs as symbols."""
+    names = joints.names
+    ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=motions.Q, v=motions.V, a=motions.A,
+                      joint_names=names, free_index=motions.optimized, elements={e.name: e for e in elements},
+                      gravity=model.g, body_weight=model.body_weight, parameters=param_symbols,
+                      output_sizes={n: output_size(o) for n, o in pm.outputs.items()},
+                      state_derivatives=[d for _, _, d in pm.states],
+                      held_start=[names[i] for i in joints.free if names[i] not in initial_free],
+                      model=model.pin, q_reference=joints.fixed_values.copy())
+    # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
+    # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
+    # through the linear solver's ordering on these non-convex problems) takes the same path.
+    for name, out in pm.outputs.items():
+        if out.in_nlp:
+            ctx.output(name)
+    return ctx
+
+
+def _goal_terms(goals: list, ctx: GoalContext, costs: dict, path) -> tuple[list, list]:
+    """(weighted values, names) of the cost terms: the goals in cost mode, then the elements' costs. Goals in
+    constraint mode add their rows to ``ctx``."""
+    values, names = [], []
+    for gs in goals:
+        ctx.key = gs.name
+        try:
+            value = GOALS[gs.term].function(ctx, gs.params)
+        except KeyError as exc:
+            raise UserError(f"{exc.args[0]}", file=path, key=gs.key) from None
+        if value is None:
+            continue
+        if gs.mode == "cost":
+            values.append(gs.weight * value)
+            names.append(gs.name)
+        else:
+            ctx.constraint(f"goal {gs.name}", value, [gs.name], gs.lower, gs.upper)
+    for name, (weight, _) in costs.items():
+        values.append(weight * ctx.mean(ctx.output(f"cost_{name}")))
+        names.append(name)
+    if not values:
+        raise UserError("nothing to minimize: give an [[objective]] in cost mode (or an element with a cost)",
+                        file=path, key="objective")
+    return values, names
+
+
+# --- constraint blocks ---
+
+def _held_start(traj, joints: _Joints, bounds: JointBounds, initial_free: list) -> list:
+    """The collocated coordinates not free at the start begin at the initial posture."""
+    held = [j for j, i in enumerate(joints.free) if joints.names[i] not in initial_free]
+    if not held:
+        return []
+    return [ConstraintBlock.equal("initial posture", traj.q[held, 0] - ca.DM(bounds.start_guess[held]),
+                                  [f"initial {bounds.names[j]}" for j in held])]
+
+
+def _coordinate_blocks(coordinates: list, path, names: list, model, motions: _Motions, t_labels: list,
+                       nodes: list) -> list:
+    """Driven combinations follow their motion, joints moved by a Fourier series stay within their limits,
+    periodic coordinates end where they start (plus ``offset``) with the same velocity."""
+    Q, V = motions.Q, motions.V
+    blocks = []
+    for c in coordinates:
+        if c.combination and not c.solve_for:
+            motion = motions.named[c.name][0]
+            blocks.append(ConstraintBlock.equal(f"drive {c.name}", (rows_of(Q, c.combination, names) - motion)[:, nodes],
+                                                [f"drive {c.name} @ {t_labels[k]}" for k in nodes]))
+    for i, row in motions.fourier_q.items():
+        lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+        blocks.append(ConstraintBlock.between(f"limits {names[i]}", row, [f"limits {names[i]} @ {t}" for t in t_labels],
+                                              lo if np.isfinite(lo) else -np.inf, hi if np.isfinite(hi) else np.inf))
+    for c in coordinates:
+        if c.periodic:
+            i = names.index(c.name)
+            if i not in motions.optimized:
+                raise UserError(f"{c.name!r} is not optimized: it cannot be periodic", file=path, key=c.key)
+            blocks.append(ConstraintBlock.equal(f"periodic {c.name}", ca.vertcat(Q[i, -1] - Q[i, 0], V[i, -1] - V[i, 0]),
+                                                [f"periodic q {c.name}", f"periodic v {c.name}"],
+                                                np.array([c.offset, 0.0])))
+    return blocks
+
+
+def _in_points(symbols: list, slices: list):
+    """A function that writes expressions in the goals' output symbols in slices of the point function's result."""
+    return lambda exprs: ca.substitute(exprs, symbols, slices) if symbols else exprs
+
+
+# --- the decision vector ---
+
+def _element_blocks(pm, element_vars: list, elements: list, guess: Guess | None, traj) -> list:
+    """A Block per element variable block (K columns), started from ``guess`` where an element reads one."""
+    K = traj.n_points
+    previous = {}
+    if guess is not None:
+        outputs = {n: guess.at(v, traj.tau) for n, v in guess.outputs.items()}   # resampled once
+        for e in elements:
+            previous.update({(e.name, b): v for b, v in e.guess_from(outputs).items()})
+    blocks = []
+    for (name, b), symbol in zip(pm.variables, element_vars):
+        start = previous.get((name, b.name))
+        if start is None:
+            start = np.repeat(b.guess[:, None], K, axis=1)
+        blocks.append(block("element", f"{name}.{b.name}", ca.vec(symbol), np.tile(b.lower, K), np.tile(b.upper, K),
+                            np.asarray(start, float).ravel(order="F")))
+    return blocks
+
+
+def _decision_vector(traj, T: ca.MX, duration_guess: float, duration_range: tuple, motions: _Motions,
+                     element_blocks: list, goal_variables: list, parameters: list, params: ca.MX,
+                     guess: Guess | None) -> VariableLayout:
+    """x by blocks: trajectory, T, B-spline control points, dependent coordinates, element variables, goal
+    variables, parameters (a guess's values where it has them)."""
+    blocks = [block("trajectory", "", traj.w, traj.w_lower, traj.w_upper, traj.w_guess),
+              block("duration", "", T, [duration_range[0]], [duration_range[1]], [duration_guess]), *motions.splines]
+    if motions.dependent is not None:
+        d = motions.dependent.motion
+        blocks.append(block("dependent", "", d.w, d.lower, d.upper, d.guess))
+    blocks += element_blocks
+    previous = guess.goal_variables if guess is not None else {}
+    blocks += [block("goal", gv.name, gv.symbol, gv.lower, gv.upper, previous.get(gv.name, gv.guess))
+               for gv in goal_variables]
+    values = [guess.parameters.get(p.name, p.value) if guess is not None else p.value for p in parameters]
+    blocks.append(block("parameters", "", params, [p.lower for p in parameters], [p.upper for p in parameters], values,
+                        labels=[p.name for p in parameters]))
+    return VariableLayout.of(blocks)
+
+
+def _close_loops(layout: VariableLayout, motions: _Motions, path) -> VariableLayout:
+    """The layout with the dependent coordinates' guess closing the loops, point by point."""
+    d = motions.dependent
+    start = (np.array(m) for m in ca.Function("starting_motion", [layout.x], [motions.Q, motions.V, motions.A])(layout.guess))
+    closed = consistent_guess(d.loops, d.joints, *start, d.limits[:, 0], d.limits[:, 1], path)
+    return layout.with_guess("dependent", np.concatenate([m.ravel(order="F") for m in closed]))
+
+
+# --- read-back ---
+
+def _readback(x: ca.MX, pm, Z: ca.MX, time_row: ca.MX, motions: _Motions, K: int, term_exprs: ca.MX,
+              term_names: list) -> ReadBack:
+    """The functions of x that a Result is read from: time, q, v, a, every output, the objective terms."""
+    all_outputs = output_function(pm).map(K)(Z)
+    extracted = {"time": time_row, "q": motions.Q, "v": motions.V, "a": motions.A}
+    extracted.update(dict(zip(pm.outputs, all_outputs if isinstance(all_outputs, (list, tuple)) else [all_outputs])))
+    return ReadBack(ca.Function("extract", [x], list(extracted.values()), ["x"], list(extracted)),
+                    ca.Function("objective_terms", [x], [term_exprs], ["x"], ["terms"]), term_names,
+                    dict(pm.outputs))
+
+
+# --- helpers ---
 
 def _joint_bounds(spec, model, names, free, element_bounds: dict, hints=None) -> JointBounds:
     lower = np.array([model.lowerPositionLimit[i] for i in free])
@@ -197,27 +623,6 @@ def _full_matrix(rows_free: ca.MX, free: list, fixed_values: np.ndarray, K: int,
     return ca.vertcat(*rows)
 
 
-def _coordinate_blocks(spec, names, model, Q, V, fourier_q, drives, free, t_labels, nodes) -> list:
-    """Driven combinations follow their motion, joints moved by a Fourier series stay within their limits,
-    periodic coordinates end where they start (plus ``offset``) with the same velocity."""
-    blocks = []
-    for c, motion in drives:
-        blocks.append(ConstraintBlock.equal(f"drive {c.name}", (rows_of(Q, c.combination, names) - motion)[:, nodes],
-                                            [f"drive {c.name} @ {t_labels[k]}" for k in nodes]))
-    for i, row in fourier_q.items():
-        lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-        blocks.append(ConstraintBlock.between(f"limits {names[i]}", row, [f"limits {names[i]} @ {t}" for t in t_labels],
-                                              lo if np.isfinite(lo) else -np.inf, hi if np.isfinite(hi) else np.inf))
-    for c in spec.coordinates:
-        if c.periodic:
-            i = names.index(c.name)
-            if i not in free:
-                raise UserError(f"{c.name!r} is not optimized: it cannot be periodic", file=spec.path, key=c.key)
-            blocks.append(ConstraintBlock.equal(f"periodic {c.name}", ca.vertcat(Q[i, -1] - Q[i, 0], V[i, -1] - V[i, 0]),
-                                                [f"periodic q {c.name}", f"periodic v {c.name}"],
-                                                np.array([c.offset, 0.0])))
-    return blocks
-
 
 def _solved_joint(c, motion, Q, V, A, names):
     """(q, v, a) rows of the joint that makes combination ``c`` follow ``motion`` exactly:
@@ -246,7 +651,8 @@ def _limits(model, i) -> tuple[float, float]:
     return (float(lo) if np.isfinite(lo) and lo > -1e10 else -10.0, float(hi) if np.isfinite(hi) and hi < 1e10 else 10.0)
 
 
-def _releases_final(spec, elements) -> bool:
+
+def _releases_final(goals: list, method: str, elements) -> bool:
     """Whether the final point is an instant (see collocation.py): a goal (take-off) asks for it, and some
     actuator's forces may change at once there (an element with ``instant_forces``; elements without the
     attribute are not actuators). With force dynamics everywhere (every actuator's force a state) the forces
@@ -254,12 +660,12 @@ def _releases_final(spec, elements) -> bool:
     trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and nothing checks the
     acceleration inside the interval, so the optimizer stretches h until the force states can switch within
     it and buys final speed with a(T) (measured in docs/mesh_convergence.md)."""
-    asked = any(GOALS[gs.term].releases_final_acceleration for gs in spec.goals)
+    asked = any(GOALS[gs.term].releases_final_acceleration for gs in goals)
     instant = any(getattr(e, "instant_forces", False) for e in elements)
-    return asked and (instant or spec.method == "trapezoidal")
+    return asked and (instant or method == "trapezoidal")
 
 
-def _midpoint_acceleration(spec: ProblemSpec, elements) -> str:
+def _midpoint_acceleration(requested: str, method: str, elements, path) -> str:
     """The Hermite–Simpson midpoint scheme as built ("" for the other transcriptions). "free" needs every force
     at a midpoint to follow from the state there: no element whose forces are free at each point
     (``instant_forces``: they would absorb a node/midpoint zig-zag of the accelerations) and no loop held at the
@@ -270,16 +676,17 @@ def _midpoint_acceleration(spec: ProblemSpec, elements) -> str:
     instant = [e for e in elements if getattr(e, "instant_forces", False)]
     loops = [e for e in elements if e.kind == "loop"]
     unsound = instant + [e for e in loops if getattr(e, "level", "") != "position"]
-    if spec.midpoint_acceleration == "free" and unsound:
+    if requested == "free" and unsound:
         e = unsound[0]
         raise UserError(f'midpoint_acceleration = "free" needs forces that follow from the state; element '
                         f'{e.name!r} ({e.kind}) sets its own at each point or holds a loop at the nodes',
-                        file=spec.path, key="transcription.midpoint_acceleration")
-    if spec.method != "hermite_simpson":
+                        file=path, key="transcription.midpoint_acceleration")
+    if method != "hermite_simpson":
         return ""
-    if spec.midpoint_acceleration == "auto":
+    if requested == "auto":
         return "linear" if instant or loops else "free"
-    return spec.midpoint_acceleration
+    return requested
+
 
 
 def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool,
@@ -296,8 +703,9 @@ def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess
                    nodes=nodes, breaks=breaks)
 
 
-def _model(spec: ProblemSpec):
-    """The loaded model, its symbolic dynamics, the person-only dynamics (for the COM) and body weight."""
+
+def _model(spec: ProblemSpec) -> _Model:
+    """The ``[model]`` and ``[subject]`` tables: the model loaded, scaled, under gravity, environment in place."""
     human = load_human(spec.urdf, spec.subject.get("height"), spec.subject.get("mass"))
     model = human.pin_model
     model.gravity = pin.Motion(np.array([*spec.gravity, 0.0, 0.0, 0.0]))
@@ -308,27 +716,9 @@ def _model(spec: ProblemSpec):
     person = person_model(model, env)
     mass = float(sum(inertia.mass for inertia in person.inertias))
     g = float(np.linalg.norm(model.gravity.linear))
-    return human, SymbolicDynamics(model), SymbolicDynamics(person), mass * g, g, [model.joints[j].idx_v for j in env]
+    return _Model(human, SymbolicDynamics(model), SymbolicDynamics(person), mass * g, g,
+                  [model.joints[j].idx_v for j in env])
 
-
-def _supports(spec: ProblemSpec, model, names: list, fixed_given: dict, env_columns: list) -> list:
-    """Velocity indices of the supports: fixed coordinates of environment joints (e.g. a wheel's centre and radius).
-    The environment's structure carries whatever generalized force they need, so their inverse-dynamics rows
-    are not imposed. Every fixed value must lie within its joint's limits."""
-    for name, value in fixed_given.items():
-        if name not in names:
-            continue
-        i = names.index(name)
-        lo, hi = _limits(model, i)
-        if not lo - 1e-12 <= value <= hi + 1e-12:
-            unit = "m" if model.joints[model.getJointId(name)].shortname().startswith("JointModelP") else "rad"
-            raise UserError(f"{name} = {value:g} {unit} is outside the joint's range [{lo:g}, {hi:g}] {unit} "
-                            f"({spec.urdf.name})", file=spec.path, key=f"model.fixed_joints.{name}")
-    return [i for i in env_columns if names[i] in fixed_given]
-
-
-def _build_elements(spec: ProblemSpec, context: ModelContext) -> list:
-    return [ELEMENTS[e.element].build(e.name, e.settings, context, e.key) for e in spec.elements]
 
 
 def _point_blocks(pm, traj, names, requested_sizes, sizes, y_sym, supports=()) -> tuple[list, dict]:
@@ -370,223 +760,3 @@ def _state_blocks(pm, element_vars, requested: dict, traj, T) -> list:
         labels = [f"{element} {block} {kind} {b.labels[i % n]} #{i // n}" for kind in kinds for i in range(per_kind)]
         blocks.append(ConstraintBlock.equal(f"{element} {block} dynamics", defects, labels))
     return blocks
-
-
-def _guess_parts(traj, T, duration_guess, element_vars, pm, elements, guess, spec):
-    """(variables, lower, upper, initial guess) of the trajectory, T and element variable blocks."""
-    K = traj.n_points
-    parts = [(traj.w, traj.w_lower, traj.w_upper, traj.w_guess),
-             (T, [spec.duration_min], [spec.duration_max], [duration_guess])]
-    previous = {}
-    if guess is not None:
-        outputs = {n: guess.at(v, traj.tau) for n, v in guess.outputs.items()}   # resampled once
-        for e in elements:
-            previous.update({(e.name, b): v for b, v in e.guess_from(outputs).items()})
-    for (name, block), symbol in zip(pm.variables, element_vars):
-        start = previous.get((name, block.name))
-        if start is None:
-            start = np.repeat(block.guess[:, None], K, axis=1)
-        parts.append((ca.vec(symbol), np.tile(block.lower, K), np.tile(block.upper, K),
-                      np.asarray(start, float).ravel(order="F")))
-    return parts
-
-
-def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem:
-    """Turn a checked problem spec into an NLP ready for IPOPT; ``guess`` (a previous solution of the same
-    problem, e.g. on a coarser mesh) replaces the straight-line initial guess."""
-    human, sym, person_sym, body_weight, g, env_columns = _model(spec)
-    model = human.pin_model
-    hints = _goal_guesses(spec)
-    names, free = _joint_layout(spec, model, frozenset(hints))
-    fixed_given = {**spec.fixed_joints, **{c.name: c.value for c in spec.coordinates if c.parameterization == "fixed"}}
-    supports = _supports(spec, model, names, fixed_given, env_columns)
-    fixed_values = np.array([fixed_given.get(n, 0.0) for n in names])
-    context = ModelContext(sym, names, human.muscles, body_weight, g, fixed_values.copy(), spec.path, human.couplers)
-    elements = _build_elements(spec, context)
-    element_bounds = {}
-    for e in elements:
-        element_bounds.update(getattr(e, "coordinate_bounds", dict)())
-    bounds = _joint_bounds(spec, model, names, free, element_bounds, hints)
-    duration_guess = spec.duration_guess
-    if guess is not None:
-        bounds.profile = lambda tau: tuple(guess.at(x[free], tau) for x in (guess.q, guess.v, guess.a))
-        duration_guess = float(np.clip(guess.duration, spec.duration_min, spec.duration_max))
-
-    parameter_names = [p.name for p in spec.parameters]
-    pm = assemble(elements, sym, person_sym, body_weight, parameter_names)
-    release_final = _releases_final(spec, elements)
-    midpoints = _midpoint_acceleration(spec, elements)
-    T = ca.MX.sym("T")
-    traj = _trajectory(spec, bounds, T, duration_guess, release_final, midpoints)
-    K = traj.n_points
-    params = ca.MX.sym("parameters", len(parameter_names))
-    param_symbols = {n: params[i] for i, n in enumerate(parameter_names)}
-    motions = {c.name: explicit_motion(c, traj.tau, T, param_symbols, spec.path)
-               for c in spec.coordinates if c.parameterization in ("prescribed", "fourier")}
-    explicit = {names.index(n): m for n, m in motions.items() if n in names}
-    splines, spline_holds = [], []
-    for c in spec.coordinates:
-        if c.parameterization == "bspline" and c.design:
-            i = names.index(c.name)
-            check_bounds(c, *_limits(model, i), element_bounds.get(c.name, (None, None))[0], spec.path)
-            explicit[i] = spline_rows(c, traj.tau, T, ca.horzcat(*[param_symbols[n] for n in control_names(c)]))
-        elif c.parameterization == "bspline":
-            i = names.index(c.name)
-            lo, hi = _limits(model, i)
-            lo, hi = _element_limits(lo, hi, element_bounds.get(c.name))
-            start = spec.initial_posture.get(c.name, 0.0)
-            previous = guess.at(guess.q[i], traj.tau) if guess is not None else None
-            sym_c, c_lo, c_hi, c_guess, rows = bspline_motion(c, traj.tau, T, lo, hi, start,
-                                                               spec.final_guess.get(c.name, start), previous)
-            explicit[i] = rows
-            splines.append((sym_c, c_lo, c_hi, c_guess))
-            if c.name in spec.initial_posture and c.name not in spec.initial_free:
-                spline_holds.append(ConstraintBlock.equal(f"initial {c.name}", sym_c[0] - start, [f"initial {c.name}"]))
-    dependent_joints = [names.index(c.name) for c in spec.coordinates if c.parameterization == "dependent"]
-    position_loops = [e for e in elements if e.kind == "loop" and getattr(e, "level", "") == "position"]
-    check_partition(dependent_joints, position_loops, names, spec.path)
-    dependent = None
-    if dependent_joints:
-        limits = np.array([_limits(model, j) for j in dependent_joints])
-        previous = None if guess is None else tuple(guess.at(x[dependent_joints], traj.tau)
-                                                    for x in (guess.q, guess.v, guess.a))
-        dependent = dependent_motion(dependent_joints, K, limits[:, 0], limits[:, 1],
-                                     [spec.initial_posture[names[j]] for j in dependent_joints],
-                                     bounds.v_max, bounds.a_max, previous)
-        explicit.update(dependent.rows)
-    optimized = sorted(free + dependent_joints
-                       + [names.index(c.name) for c in spec.coordinates if c.parameterization == "bspline"])
-
-    def matrices():
-        return (_full_matrix(traj.q, free, fixed_values, K, {i: m[0] for i, m in explicit.items()}),
-                _full_matrix(traj.v, free, np.zeros(len(names)), K, {i: m[1] for i, m in explicit.items()}),
-                _full_matrix(traj.a, free, np.zeros(len(names)), K, {i: m[2] for i, m in explicit.items()}))
-
-    fourier_q = {names.index(n): m[0] for n, m in motions.items()
-                 if n in names and next(c for c in spec.coordinates if c.name == n).parameterization == "fourier"}
-    for c in spec.coordinates:       # in file order: a combination may use a joint solved for above it
-        if c.solve_for:
-            explicit[names.index(c.solve_for)] = _solved_joint(c, motions[c.name], *matrices(), names)
-            if c.parameterization == "fourier":
-                fourier_q[names.index(c.solve_for)] = explicit[names.index(c.solve_for)][0]
-    Q, V, A = matrices()
-    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, K) for name, b in pm.variables]
-    U = ca.vertcat(*element_vars) if element_vars else ca.MX(0, K)
-    time_row = T * ca.DM(traj.tau).T
-    Z = ca.vertcat(Q, V, A, U, time_row, ca.repmat(params, 1, K))
-
-    # goals, written in output symbols that the point function will provide
-    ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=Q, v=V, a=A, joint_names=names, free_index=optimized,
-                      elements={e.name: e for e in elements}, gravity=g, body_weight=body_weight,
-                      parameters=param_symbols,
-                      output_sizes={n: output_size(o) for n, o in pm.outputs.items()},
-                      state_derivatives=[d for _, _, d in pm.states],
-                      held_start=[names[i] for i in free if names[i] not in spec.initial_free],
-                      model=model, q_reference=fixed_values.copy())
-    # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
-    # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
-    # through the linear solver's ordering on these non-convex problems) takes the same path.
-    for name, out in pm.outputs.items():
-        if out.in_nlp:
-            ctx.output(name)
-    term_values, term_names = [], []
-    for gs in spec.goals:
-        ctx.key = gs.name
-        try:
-            value = GOALS[gs.term].function(ctx, gs.params)
-        except KeyError as exc:
-            raise UserError(f"{exc.args[0]}", file=spec.path, key=gs.key) from None
-        if value is None:
-            continue
-        if gs.mode == "cost":
-            term_values.append(gs.weight * value)
-            term_names.append(gs.name)
-        else:
-            ctx.constraint(f"goal {gs.name}", value, [gs.name], gs.lower, gs.upper)
-    for name, (weight, _) in pm.costs.items():
-        term_values.append(weight * ctx.mean(ctx.output(f"cost_{name}")))
-        term_names.append(name)
-
-    if not term_values:
-        raise UserError("nothing to minimize: give an [[objective]] in cost mode (or an element with a cost)",
-                        file=spec.path, key="objective")
-    for _, _, derivative in pm.states:
-        ctx.output(derivative)
-    requested = list(ctx.requested)
-    point, sizes = point_function(pm, requested)
-    y_sym = ca.MX.sym("physics", sum(sizes), K)
-    blocks, pieces = _point_blocks(pm, traj, names, requested, sizes, y_sym, supports)
-    held = [j for j, i in enumerate(free) if names[i] not in spec.initial_free]
-    if held:
-        blocks.append(ConstraintBlock.equal("initial posture", traj.q[held, 0] - ca.DM(bounds.start_guess[held]),
-                                            [f"initial {bounds.names[j]}" for j in held]))
-    drives = [(c, motions[c.name][0]) for c in spec.coordinates if c.combination and not c.solve_for]
-    blocks += spline_holds
-    blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
-    blocks += _coordinate_blocks(spec, names, model, Q, V, fourier_q, drives, optimized,
-                                 ctx.point_labels(), [int(k) for k in traj.nodes])
-    blocks += ctx.blocks
-    # the goals' output symbols become slices of the point function's result
-    symbols = [ctx.requested[n] for n in requested]
-    slices = [pieces[n] for n in requested]
-
-    def in_points(exprs):
-        return ca.substitute(exprs, symbols, slices) if symbols else exprs
-
-    objective = in_points([ca.sum1(ca.vertcat(*term_values))])[0]
-    term_exprs = in_points([ca.vertcat(*term_values)])[0]
-    g_lifted = ca.vertcat(*in_points([b.expr for b in blocks]))
-    lbg = np.concatenate([b.lower for b in blocks])
-    ubg = np.concatenate([b.upper for b in blocks])
-    g_labels = [label for b in blocks for label in b.labels]
-    assert len(g_labels) == g_lifted.shape[0], "constraint labels out of step with rows"
-
-    parts = _guess_parts(traj, T, duration_guess, element_vars, pm, elements, guess, spec)
-    parts[2:2] = splines
-    if dependent is not None:
-        parts.insert(2 + len(splines), (dependent.w, dependent.lower, dependent.upper, dependent.guess))
-        dependent_start = sum(int(np.size(p[1])) for p in parts[:2 + len(splines)])
-    goal_start = sum(int(np.size(p[1])) for p in parts)
-    goal_index, offset = {}, goal_start
-    for gv in ctx.variables:
-        start = gv.guess if guess is None or gv.name not in guess.goal_variables else guess.goal_variables[gv.name]
-        parts.append((gv.symbol, gv.lower, gv.upper, start))
-        goal_index[gv.name] = slice(offset, offset + len(gv.lower))
-        offset += len(gv.lower)
-    p_value = [guess.parameters.get(p.name, p.value) if guess is not None else p.value for p in spec.parameters]
-    parts.append((params, [p.lower for p in spec.parameters], [p.upper for p in spec.parameters], p_value))
-    parameter_index = {p.name: offset + i for i, p in enumerate(spec.parameters)}
-
-    x = ca.vertcat(*[p[0] for p in parts])
-    lbx = np.concatenate([np.asarray(p[1], float).ravel() for p in parts])
-    ubx = np.concatenate([np.asarray(p[2], float).ravel() for p in parts])
-    x0 = np.concatenate([np.asarray(p[3], float).ravel() for p in parts])
-    if dependent is not None:       # close the loops in the starting guess, point by point
-        start_q, start_v, start_a = (np.array(m) for m in ca.Function("starting_motion", [x], [Q, V, A])(x0))
-        closed = consistent_guess(position_loops, dependent_joints, start_q, start_v, start_a,
-                                  limits[:, 0], limits[:, 1], spec.path)
-        block = np.concatenate([m.ravel(order="F") for m in closed])
-        x0[dependent_start:dependent_start + block.size] = np.clip(
-            block, lbx[dependent_start:dependent_start + block.size], ubx[dependent_start:dependent_start + block.size])
-    stacked = point
-    # the label names generated C functions: only identifier characters (a URDF may be called "model.v2.urdf")
-    label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.get("compile") else None
-    objective, g_expr, y_value, derivatives = lifted_derivatives(x, objective, g_lifted, y_sym, Z, stacked, label)
-
-    def at_solution(expr):
-        return ca.substitute([expr], [y_sym], [y_value])[0]
-
-    all_outputs = output_function(pm).map(K)(Z)
-    extracted = {"time": time_row, "q": Q, "v": V, "a": A}
-    extracted.update(dict(zip(pm.outputs, all_outputs if isinstance(all_outputs, (list, tuple)) else [all_outputs])))
-    extract = ca.Function("extract", [x], list(extracted.values()), ["x"], list(extracted))
-    terms_fn = ca.Function("objective_terms", [x], [at_solution(term_exprs)], ["x"], ["terms"])
-    standing_com = np.array(person_sym.com(fixed_values)).ravel()
-
-    return BuiltProblem(
-        spec=spec, human=human, elements=elements,
-        nlp={"x": x, "f": objective, "g": g_expr}, nlp_options=derivatives, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg,
-        ubg=ubg, g_labels=g_labels, extract=extract, objective_terms=terms_fn, term_names=term_names,
-        joint_names=names, output_meta=dict(pm.outputs), parameter_index=parameter_index,
-        goal_variable_index=goal_index, tau=traj.tau, body_weight=body_weight, standing_com=standing_com,
-        midpoint_acceleration=midpoints)

@@ -13,6 +13,7 @@ from iid_pin.problem.spline_design import control_parameters
 from iid_pin.base.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.nlp.complex import INITIAL
 from iid_pin.nlp.criteria import CRITERIA
+from iid_pin.nlp.options import SolverOptions, read_solver_options
 from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 from iid_pin.transcription.collocation import MIDPOINT_ACCELERATIONS
@@ -113,7 +114,7 @@ class ProblemSpec:
     goals: list                  # GoalSpec, objectives and constraints in file order
     parameters: list             # ParameterSpec (Fourier coefficients included)
     coordinates: list = field(default_factory=list)   # coordinates.CoordinateSpec
-    solver: dict = field(default_factory=dict)
+    solver: SolverOptions = field(default_factory=SolverOptions)
     outer: OuterSpec | None = None
     grade: float = 0.0           # slope (rise over run) the model stands on: gravity pitched by atan(grade)
     joint_origins: dict = field(default_factory=dict)   # environment joint -> origin xyz in its parent (m)
@@ -458,16 +459,7 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     goals = _goals(root.tables("objective"), "cost", taken) + _goals(root.tables("constraint"), "constraint", taken)
 
     sol = root.table("solver")
-    solver = {
-        "max_iter": sol.number("max_iter", 3000, low=1, integer=True),
-        "tol": sol.number("tol", 1e-8, low=1e-14, high=1.0),
-        "print_every": sol.number("print_every", 10, low=1, integer=True),
-        "linear_solver": sol.string("linear_solver", "mumps", choices=("mumps", "spral", "ma27", "ma57")),
-        # compile the per-point functions to C (cached on disk; see iid_pin/problem/native.py)
-        "compile": sol.boolean("compile", True),
-        # solve in variables scaled by their bounds (iid_pin/nlp/scaling.py)
-        "scaling": sol.string("scaling", "none", choices=("bounds", "none")),
-    }
+    solver = read_solver_options(sol)
     outer = _outer(sol, parameters, goals, elements)
     sol.finish()
     root.finish()

@@ -35,7 +35,7 @@ def _muscle_fields(built, out) -> dict:
     if not muscles or not muscles[0].names:
         return {}
     m = muscles[0]
-    meta = built.output_meta
+    meta = built.readback.output_meta
     return {"muscle_names": m.names,
             **{field: _per_node(out[f"{m.name}_{key}"], meta[f"{m.name}_{key}"].shape)
                for field, key in (("muscle_force", "force"), ("muscle_strength", "strength"),
@@ -68,7 +68,7 @@ def _contact_fields(built, out) -> dict:
 def _declared_outputs(built, out) -> dict:
     """Every element output that has no fixed Result field, by name with unit, dims and labels."""
     fields = {"outputs": {}, "output_units": {}, "output_dims": {}, "output_labels": {}, "output_descriptions": {}}
-    for name, meta in built.output_meta.items():
+    for name, meta in built.readback.output_meta.items():
         if name in FIXED_OUTPUTS or name.startswith("cost_"):
             continue
         fields["outputs"][name] = _per_node(out[name], meta.shape)
@@ -98,8 +98,8 @@ def _with_outputs(result: Result, derived: dict) -> Result:
 
 def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
     """Evaluate every exported quantity at the solution (or last iterate)."""
-    out = {k: np.array(v) for k, v in built.extract.call({"x": outcome.x}).items()}
-    terms = np.array(built.objective_terms(outcome.x)).ravel()
+    out = {k: np.array(v) for k, v in built.readback.extract.call({"x": outcome.x}).items()}
+    terms = np.array(built.readback.objective_terms(outcome.x)).ravel()
     gravity = np.array(built.human.pin_model.gravity.linear).ravel()
     joint_units, q_units = units_from_model(built.human.pin_model)
     spec = built.spec
@@ -109,11 +109,11 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
         tau_muscle=out["tau_muscle"].T, tau_contact=out["tau_contact"].T, tau_reserve=out["tau_reserve"].T,
         com_position=out["com"].T, com_velocity=out["com_velocity"].T, objective=outcome.objective,
         **_muscle_fields(built, out), **_contact_fields(built, out), **_declared_outputs(built, out),
-        parameters={n: float(outcome.x[i]) for n, i in built.parameter_index.items()},
+        parameters=built.parameters(outcome.x),
         parameter_units={p.name: p.unit for p in spec.parameters},
         parameter_free={p.name: p.free for p in spec.parameters},
         reports=list(spec.reports),
-        objective_terms=dict(zip(built.term_names, terms.tolist())),
+        objective_terms=dict(zip(built.readback.term_names, terms.tolist())),
         constraint_violations=worst_violations(built, outcome.g),
         solver="ipopt", status=outcome.status, converged=outcome.success, iterations=outcome.iterations,
         wall_time=outcome.wall_time, transcription=spec.method, n_intervals=spec.intervals,
@@ -140,21 +140,23 @@ class PreparedProblem:
 
     def __init__(self, built: BuiltProblem, stop=None):
         self.built = built
-        scale = variable_scale(built.lbx, built.ubx) if built.spec.solver.get("scaling", "none") == "bounds" else None
-        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, built.spec.solver, built.nlp_options, stop, scale)
-        self.last_x = None
+        options = built.spec.solver
+        scale = variable_scale(built.lbx, built.ubx) if options.scaling == "bounds" else None
+        self.solver = IpoptSolver(built.nlp, built.lbg, built.ubg, options, built.nlp_options, stop, scale)
+        self.last_x = None           # the decision vector of the last solve, if any
 
     def bounds(self, parameters: dict | None) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx with the given parameters fixed at their values (others as the problem declares)."""
         lbx, ubx = self.built.lbx.copy(), self.built.ubx.copy()
+        declared = self.built.layout.labels("parameters")
         for name, value in (parameters or {}).items():
-            if name not in self.built.parameter_index:
-                known = ", ".join(self.built.parameter_index) or "(none)"
+            if name not in declared:
+                known = ", ".join(declared) or "(none)"
                 raise UserError(f"unknown parameter {name!r}; the problem's parameters: {known}",
                                 file=self.built.spec.path, key="parameters")
             if not np.isfinite(value):
                 raise UserError(f"parameter {name!r} must be finite, got {value!r}", key="parameters")
-            i = self.built.parameter_index[name]
+            i = self.built.layout.index("parameters", name)
             lbx[i] = ubx[i] = float(value)
         return lbx, ubx
 
@@ -164,11 +166,14 @@ class PreparedProblem:
         lbx, ubx = self.bounds(parameters)
         x0 = self.built.x0 if warm_start is None else np.asarray(warm_start, float)
         x0 = np.clip(x0, lbx, ubx)
-        spec = self.built.spec
-        outcome = self.solver.run(x0, lbx, ubx, progress_every=spec.solver.get("print_every", 10), out=out,
+        outcome = self.solver.run(x0, lbx, ubx, progress_every=self.built.spec.solver.print_every, out=out,
                                   warm=warm_start is not None)
-        self.last_x = self.built.last_x = outcome.x
+        self.last_x = outcome.x
         return result_from_solution(self.built, outcome)
+
+    def guess(self):
+        """The last solution as a build.Guess for another mesh of the same problem."""
+        return self.built.guess_at(self.last_x)
 
 
 COARSE_FACTOR = 6      # the warm-start mesh has N/6 intervals
@@ -189,12 +194,13 @@ def coarse_guess(spec: ProblemSpec, out=None, stop=None):
     if out is not None:
         print(f"warm start: {coarse.intervals} intervals, {result.iterations} iterations, "
               f"{result.wall_time:.1f} s, {result.status}", file=out, flush=True)
-    return result, prepared.built.guess_at(prepared.last_x)
+    return result, prepared.guess()
 
 
 def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=None,
-                  stop=None) -> tuple[Result, BuiltProblem]:
-    """Build, solve and read back one problem; the Result says whether it converged.
+                  stop=None) -> tuple[Result, "PreparedProblem | None"]:
+    """Build, solve and read back one problem; the Result says whether it converged, the PreparedProblem
+    (None when stopped during the warm start) holds the build and the solution vector (``last_x``).
 
     With ``warm_start`` a fine collocation mesh starts from the solution on a mesh six times coarser (the
     reported wall time and iterations include both solves); ``guess`` (a build.Guess) starts from a given
@@ -216,4 +222,4 @@ def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=No
     if coarse is not None:
         result = replace(result, iterations=result.iterations + coarse.iterations,
                          wall_time=result.wall_time + coarse.wall_time)
-    return result, built
+    return result, prepared

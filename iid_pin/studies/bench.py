@@ -19,7 +19,8 @@ def solve_row(problem, method: str, intervals: int, overrides=()) -> dict:
     headline numbers (NaN where the problem has no such number)."""
     spec = load_problem(problem, intervals=intervals, method=method, overrides=list(overrides))
     started = time.perf_counter()
-    result, built = solve_problem(spec, out=None)
+    result, prepared = solve_problem(spec, out=None)
+    built = prepared.built
     total = time.perf_counter() - started
     names = list(result.joint_names)
     knee = math.degrees(result.q[-1, names.index("knee_angle")]) if "knee_angle" in names else float("nan")

@@ -121,19 +121,20 @@ def multistart(path, count: int, seed: int = 0, intervals: int | None = None, ov
     spec = load_problem(path, intervals=intervals, overrides=[*overrides, f"solver.max_iter={SINGLE_MAX_ITER}"])
     by_name = {p.name: p for p in spec.parameters}
     prepared = PreparedProblem(build_problem(replace(spec, outer=None)))
-    built, start = prepared.built, prepared.built.x0.copy()
+    built, start = prepared.built, prepared.built.layout
     o = spec.outer
     sides = []
     for row in np.random.default_rng(seed).random((count, len(o.parameters))):
-        built.x0 = start.copy()
+        x0 = start.guess.copy()
         for n, u in zip(o.parameters, row):
-            built.x0[built.parameter_index[n]] = by_name[n].lower + u * (by_name[n].upper - by_name[n].lower)
+            x0[built.layout.index("parameters", n)] = by_name[n].lower + u * (by_name[n].upper - by_name[n].lower)
+        built.layout = replace(start, guess=x0)
         started = time.perf_counter()
         result = prepared.solve()
         value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
         sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 1, result.iterations,
                           time.perf_counter() - started, result.status))
-    built.x0 = start
+    built.layout = start
     return sides
 
 

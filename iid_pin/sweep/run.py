@@ -53,11 +53,11 @@ def solve_case(spec, guess) -> CaseOutcome:
     """A task: solve one case from ``guess`` (None: cold, with the coarse-mesh warm start). Any error becomes
     the case's status, so one bad case does not stop the others."""
     try:
-        result, built = solve_problem(spec, guess=guess, warm_start=guess is None)
+        result, prepared = solve_problem(spec, guess=guess, warm_start=guess is None)
     except Exception as exc:      # noqa: BLE001 - recorded as the case's status
         text = str(exc).strip().splitlines()
         return CaseOutcome(None, None, f"{type(exc).__name__}: {text[-1][:200] if text else ''}")
-    following = built.guess_at(built.last_x) if built is not None and result.converged else None
+    following = prepared.guess() if prepared is not None and result.converged else None
     return CaseOutcome(result, following, result.status)
 
 
