@@ -9,7 +9,7 @@ their costs and constraints.
 """
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -23,13 +23,13 @@ from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
-from iid_pin.problem.coordinates import bspline_motion, explicit_motion, rows_of, spline_rows
-from iid_pin.problem.dependent import DependentMotion, check_partition, consistent_guess, dependent_motion
+from iid_pin.problem.coordinates import rows_of
+from iid_pin.problem.dependent import consistent_guess
 from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.layout import VariableLayout, block
+from iid_pin.problem.motions import Motions, Posture, coordinate_motions, joint_limits
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
-from iid_pin.problem.spline_design import check_bounds, control_names
 from iid_pin.transcription.base import JointBounds, mesh_nodes, state_defects
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
@@ -134,46 +134,11 @@ class _Joints:
     supports: list               # velocity indices whose inverse-dynamics rows the environment carries
 
 
-@dataclass(frozen=True)
-class _Posture:
-    """``[initial]`` and ``[final_guess]``: joint -> value, and the joints free at the start."""
-
-    start: dict
-    free: list
-    end: dict
-
-
-@dataclass(frozen=True)
-class _Dependent:
-    """Dependent coordinates: their indices, the position-level loops that close them, limits and variables."""
-
-    joints: list
-    loops: list
-    limits: np.ndarray           # (n, 2)
-    motion: DependentMotion
-
-
-@dataclass
-class _Motions:
-    """How every coordinate moves: (q, v, a) rows and what the explicit ones add to the NLP."""
-
-    explicit: dict               # coordinate index -> (q, v, a) rows of a non-collocated coordinate
-    named: dict                  # coordinate name -> motion of a prescribed or Fourier coordinate
-    fourier_q: dict              # coordinate index -> q row to keep within the joint limits
-    splines: list = field(default_factory=list)   # Blocks of the B-spline control points
-    holds: list = field(default_factory=list)     # ConstraintBlocks: B-splines held at the initial posture
-    dependent: _Dependent | None = None
-    optimized: list = field(default_factory=list)  # indices of the coordinates with decision variables
-    Q: ca.MX = None
-    V: ca.MX = None
-    A: ca.MX = None
-
-
 def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem:
     """Turn a checked problem spec into an NLP ready for IPOPT; ``guess`` (a previous solution of the same
     problem, e.g. on a coarser mesh) replaces the straight-line initial guess."""
     model = _model(spec)
-    posture = _Posture(spec.initial_posture, spec.initial_free, spec.final_guess)
+    posture = Posture(spec.initial_posture, spec.initial_free, spec.final_guess)
     hints = _goal_guesses(spec.goals, spec.path)
     joints = _joints(spec, model, hints)
     elements = _build_elements(spec.elements, model, joints, spec.path)
@@ -187,32 +152,14 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     traj = _trajectory(spec, bounds, T, duration_guess, _releases_final(spec.goals, spec.method, elements), midpoints)
     params = ca.MX.sym("parameters", len(spec.parameters))
     param_symbols = {p.name: params[i] for i, p in enumerate(spec.parameters)}
-    motions = _motions(spec.coordinates, joints, model.pin, element_bounds, posture, bounds, traj, T, param_symbols,
-                       elements, guess, spec.path)
-    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, traj.n_points) for name, b in pm.variables]
-    time_row = T * ca.DM(traj.tau).T
-    Z = ca.vertcat(motions.Q, motions.V, motions.A, ca.vertcat(*element_vars) if element_vars else ca.MX(0, traj.n_points),
-                   time_row, ca.repmat(params, 1, traj.n_points))
+    motions = coordinate_motions(spec.coordinates, joints, model.pin, element_bounds, posture, bounds, traj, T,
+                                 param_symbols, elements, guess, spec.path)
+    element_vars, time_row, Z = _point_inputs(pm, traj, T, motions, params)
 
     ctx = _goal_context(traj, T, motions, joints, model, elements, pm, param_symbols, posture.free)
     term_values, term_names = _goal_terms(spec.goals, ctx, pm.costs, spec.path)
-    for _, _, derivative in pm.states:
-        ctx.output(derivative)
-    requested = list(ctx.requested)
-    point, sizes = point_function(pm, requested)
-    y_sym = ca.MX.sym("physics", sum(sizes), traj.n_points)
-    blocks, pieces = _point_blocks(pm, traj, joints.names, requested, sizes, y_sym, joints.supports)
-    blocks += _held_start(traj, joints, bounds, posture.free) + motions.holds
-    blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
-    blocks += _coordinate_blocks(spec.coordinates, spec.path, joints.names, model.pin, motions, ctx.point_labels(),
-                                 [int(k) for k in traj.nodes])
-    blocks += ctx.blocks
-    in_points = _in_points([ctx.requested[n] for n in requested], [pieces[n] for n in requested])
-    objective, term_exprs = (in_points([e])[0] for e in (ca.sum1(ca.vertcat(*term_values)), ca.vertcat(*term_values)))
-    g_lifted = ca.vertcat(*in_points([b.expr for b in blocks]))
-    g_labels = [label for b in blocks for label in b.labels]
-    assert len(g_labels) == g_lifted.shape[0], "constraint labels out of step with rows"
-
+    rows = _rows(pm, traj, T, joints, bounds, posture.free, motions, element_vars, ctx, term_values,
+                 spec.coordinates, model.pin, spec.path)
     layout = _decision_vector(traj, T, duration_guess, (spec.duration_min, spec.duration_max), motions,
                               _element_blocks(pm, element_vars, elements, guess, traj), ctx.variables,
                               spec.parameters, params, guess)
@@ -220,13 +167,14 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
         layout = _close_loops(layout, motions, spec.path)
     # the label names generated C functions: only identifier characters (a URDF may be called "model.v2.urdf")
     label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.compile else None
-    objective, g_expr, y_value, derivatives = lifted_derivatives(layout.x, objective, g_lifted, y_sym, Z, point, label)
+    objective, g_expr, y_value, derivatives = lifted_derivatives(layout.x, rows.objective, rows.g, rows.y, Z, rows.point,
+                                                                 label)
     readback = _readback(layout.x, pm, Z, time_row, motions, traj.n_points,
-                         ca.substitute([term_exprs], [y_sym], [y_value])[0], term_names)
+                         ca.substitute([rows.terms], [rows.y], [y_value])[0], term_names)
     return BuiltProblem(
         spec=spec, human=model.human, elements=elements, nlp={"x": layout.x, "f": objective, "g": g_expr},
-        nlp_options=derivatives, layout=layout, lbg=np.concatenate([b.lower for b in blocks]),
-        ubg=np.concatenate([b.upper for b in blocks]), g_labels=g_labels, readback=readback, joint_names=joints.names,
+        nlp_options=derivatives, layout=layout, lbg=rows.lower, ubg=rows.upper, g_labels=rows.labels,
+        readback=readback, joint_names=joints.names,
         tau=traj.tau, body_weight=model.body_weight, standing_com=np.array(model.person.com(joints.fixed_values)).ravel(),
         midpoint_acceleration=midpoints)
 
@@ -312,7 +260,7 @@ def _supports(fixed_given: dict, model: _Model, names: list, urdf, path) -> list
     for name, value in fixed_given.items():
         if name not in names:
             continue
-        lo, hi = _limits(model.pin, names.index(name))
+        lo, hi = joint_limits(model.pin, names.index(name))
         if not lo - 1e-12 <= value <= hi + 1e-12:
             unit = "m" if model.pin.joints[model.pin.getJointId(name)].shortname().startswith("JointModelP") else "rad"
             raise UserError(f"{name} = {value:g} {unit} is outside the joint's range [{lo:g}, {hi:g}] {unit} "
@@ -345,85 +293,21 @@ def _warm_profile(bounds: JointBounds, free: list, guess: Guess | None, duration
     return float(np.clip(guess.duration, low, high))
 
 
-# --- explicit motions: prescribed, Fourier, B-spline, dependent, solved-for ---
-
-def _motions(coordinates: list, joints: _Joints, model, element_bounds: dict, posture: _Posture, bounds: JointBounds,
-             traj, T: ca.MX, param_symbols: dict, elements: list, guess: Guess | None, path) -> _Motions:
-    """Every coordinate's (q, v, a) rows: collocated, fixed, or moved explicitly by its parameterization."""
-    names = joints.names
-    named = {c.name: explicit_motion(c, traj.tau, T, param_symbols, path)
-             for c in coordinates if c.parameterization in ("prescribed", "fourier")}
-    explicit = {names.index(n): m for n, m in named.items() if n in names}
-    fourier_q = {names.index(c.name): named[c.name][0] for c in coordinates
-                 if c.parameterization == "fourier" and c.name in names}
-    motions = _Motions(explicit, named, fourier_q)
-    _bspline_motions(motions, coordinates, names, model, element_bounds, posture, traj.tau, T, param_symbols, guess,
-                     path)
-    motions.dependent = _dependent(coordinates, elements, names, model, bounds, posture, traj, guess, path)
-    dependent_joints = [] if motions.dependent is None else motions.dependent.joints
-    if motions.dependent is not None:
-        explicit.update(motions.dependent.motion.rows)
-    motions.optimized = sorted(joints.free + dependent_joints
-                               + [names.index(c.name) for c in coordinates if c.parameterization == "bspline"])
-    for c in coordinates:       # in file order: a combination may use a joint solved for above it
-        if c.solve_for:
-            j = names.index(c.solve_for)
-            explicit[j] = _solved_joint(c, named[c.name], *_matrices(traj, joints, explicit), names)
-            if c.parameterization == "fourier":
-                fourier_q[j] = explicit[j][0]
-    motions.Q, motions.V, motions.A = _matrices(traj, joints, explicit)
-    return motions
 
 
-def _bspline_motions(motions: _Motions, coordinates: list, names: list, model, element_bounds: dict,
-                     posture: _Posture, tau, T, param_symbols: dict, guess: Guess | None, path) -> None:
-    """B-spline coordinates into ``motions``: a designed one from its control-point parameters, the others from
-    control points of their own (a block each, held at the initial posture unless free there)."""
-    for c in coordinates:
-        if c.parameterization != "bspline":
-            continue
-        i = names.index(c.name)
-        if c.design:
-            check_bounds(c, *_limits(model, i), element_bounds.get(c.name, (None, None))[0], path)
-            motions.explicit[i] = spline_rows(c, tau, T, ca.horzcat(*[param_symbols[n] for n in control_names(c)]))
-            continue
-        lo, hi = _element_limits(*_limits(model, i), element_bounds.get(c.name))
-        start = posture.start.get(c.name, 0.0)
-        previous = guess.at(guess.q[i], tau) if guess is not None else None
-        sym_c, c_lo, c_hi, c_guess, rows = bspline_motion(c, tau, T, lo, hi, start, posture.end.get(c.name, start),
-                                                           previous)
-        motions.explicit[i] = rows
-        motions.splines.append(block("spline", c.name, sym_c, c_lo, c_hi, c_guess))
-        if c.name in posture.start and c.name not in posture.free:
-            motions.holds.append(ConstraintBlock.equal(f"initial {c.name}", sym_c[0] - start, [f"initial {c.name}"]))
-
-
-def _dependent(coordinates: list, elements: list, names: list, model, bounds: JointBounds, posture: _Posture, traj,
-               guess: Guess | None, path) -> _Dependent | None:
-    """The dependent coordinates' variables (None without any), after checking that the position-level loops
-    determine them."""
-    joints = [names.index(c.name) for c in coordinates if c.parameterization == "dependent"]
-    loops = [e for e in elements if e.kind == "loop" and getattr(e, "level", "") == "position"]
-    check_partition(joints, loops, names, path)
-    if not joints:
-        return None
-    limits = np.array([_limits(model, j) for j in joints])
-    previous = None if guess is None else tuple(guess.at(x[joints], traj.tau) for x in (guess.q, guess.v, guess.a))
-    motion = dependent_motion(joints, traj.n_points, limits[:, 0], limits[:, 1],
-                              [posture.start[names[j]] for j in joints], bounds.v_max, bounds.a_max, previous)
-    return _Dependent(joints, loops, limits, motion)
-
-
-def _matrices(traj, joints: _Joints, explicit: dict) -> tuple:
-    """(Q, V, A), each (n, K): collocated rows from the transcription, explicit rows, fixed values."""
-    K, zeros = traj.n_points, np.zeros(len(joints.names))
-    return tuple(_full_matrix(level, joints.free, fixed, K, {i: m[k] for i, m in explicit.items()})
-                 for k, (level, fixed) in enumerate(((traj.q, joints.fixed_values), (traj.v, zeros), (traj.a, zeros))))
+def _point_inputs(pm, traj, T: ca.MX, motions: Motions, params: ca.MX) -> tuple:
+    """(element variable symbols (size, K), the time row, Z): the per-point function's inputs at every point."""
+    K = traj.n_points
+    element_vars = [ca.MX.sym(f"{name}_{b.name}", b.size, K) for name, b in pm.variables]
+    time_row = T * ca.DM(traj.tau).T
+    Z = ca.vertcat(motions.Q, motions.V, motions.A, ca.vertcat(*element_vars) if element_vars else ca.MX(0, K),
+                   time_row, ca.repmat(params, 1, K))
+    return element_vars, time_row, Z
 
 
 # --- goals ---
 
-def _goal_context(traj, T: ca.MX, motions: _Motions, joints: _Joints, model: _Model, elements: list, pm,
+def _goal_context(traj, T: ca.MX, motions: Motions, joints: _Joints, model: _Model, elements: list, pm,
                   param_symbols: dict, initial_free: list) -> GoalContext:
     """What the goals are written in: the trajectory and the per-point outputs as symbols."""
     names = joints.names
@@ -471,6 +355,47 @@ def _goal_terms(goals: list, ctx: GoalContext, costs: dict, path) -> tuple[list,
 
 # --- constraint blocks ---
 
+@dataclass(frozen=True)
+class _Rows:
+    """The objective, its terms and the constraint rows, written in the point function's results ``y``."""
+
+    objective: ca.MX
+    terms: ca.MX
+    g: ca.MX
+    lower: np.ndarray
+    upper: np.ndarray
+    labels: list
+    point: ca.Function           # the per-point function whose results stand in y
+    y: ca.MX                     # (rows, K) symbol of its results
+
+
+def _rows(pm, traj, T: ca.MX, joints: _Joints, bounds: JointBounds, initial_free: list, motions: Motions,
+          element_vars: list, ctx: GoalContext, term_values: list, coordinates: list, model, path) -> _Rows:
+    """The constraint blocks in order (point rows, held starts, element states, coordinates, goals) and the
+    objective, with the goals' output symbols replaced by slices of the point function's results."""
+    for _, _, derivative in pm.states:
+        ctx.output(derivative)
+    requested = list(ctx.requested)
+    point, sizes = point_function(pm, requested)
+    y_sym = ca.MX.sym("physics", sum(sizes), traj.n_points)
+    blocks, pieces = _point_blocks(pm, traj, joints.names, requested, sizes, y_sym, joints.supports)
+    blocks += _held_start(traj, joints, bounds, initial_free) + motions.holds
+    blocks += _state_blocks(pm, element_vars, ctx.requested, traj, T)
+    blocks += _coordinate_blocks(coordinates, path, joints.names, model, motions, ctx.point_labels(),
+                                 [int(k) for k in traj.nodes])
+    blocks += ctx.blocks
+    symbols, slices = [ctx.requested[n] for n in requested], [pieces[n] for n in requested]
+
+    def in_points(exprs):
+        return ca.substitute(exprs, symbols, slices) if symbols else exprs
+
+    g = ca.vertcat(*in_points([b.expr for b in blocks]))
+    labels = [label for b in blocks for label in b.labels]
+    assert len(labels) == g.shape[0], "constraint labels out of step with rows"
+    return _Rows(in_points([ca.sum1(ca.vertcat(*term_values))])[0], in_points([ca.vertcat(*term_values)])[0], g,
+                 np.concatenate([b.lower for b in blocks]), np.concatenate([b.upper for b in blocks]), labels, point,
+                 y_sym)
+
 def _held_start(traj, joints: _Joints, bounds: JointBounds, initial_free: list) -> list:
     """The collocated coordinates not free at the start begin at the initial posture."""
     held = [j for j, i in enumerate(joints.free) if joints.names[i] not in initial_free]
@@ -480,7 +405,7 @@ def _held_start(traj, joints: _Joints, bounds: JointBounds, initial_free: list) 
                                   [f"initial {bounds.names[j]}" for j in held])]
 
 
-def _coordinate_blocks(coordinates: list, path, names: list, model, motions: _Motions, t_labels: list,
+def _coordinate_blocks(coordinates: list, path, names: list, model, motions: Motions, t_labels: list,
                        nodes: list) -> list:
     """Driven combinations follow their motion, joints moved by a Fourier series stay within their limits,
     periodic coordinates end where they start (plus ``offset``) with the same velocity."""
@@ -506,11 +431,6 @@ def _coordinate_blocks(coordinates: list, path, names: list, model, motions: _Mo
     return blocks
 
 
-def _in_points(symbols: list, slices: list):
-    """A function that writes expressions in the goals' output symbols in slices of the point function's result."""
-    return lambda exprs: ca.substitute(exprs, symbols, slices) if symbols else exprs
-
-
 # --- the decision vector ---
 
 def _element_blocks(pm, element_vars: list, elements: list, guess: Guess | None, traj) -> list:
@@ -531,7 +451,7 @@ def _element_blocks(pm, element_vars: list, elements: list, guess: Guess | None,
     return blocks
 
 
-def _decision_vector(traj, T: ca.MX, duration_guess: float, duration_range: tuple, motions: _Motions,
+def _decision_vector(traj, T: ca.MX, duration_guess: float, duration_range: tuple, motions: Motions,
                      element_blocks: list, goal_variables: list, parameters: list, params: ca.MX,
                      guess: Guess | None) -> VariableLayout:
     """x by blocks: trajectory, T, B-spline control points, dependent coordinates, element variables, goal
@@ -551,7 +471,7 @@ def _decision_vector(traj, T: ca.MX, duration_guess: float, duration_range: tupl
     return VariableLayout.of(blocks)
 
 
-def _close_loops(layout: VariableLayout, motions: _Motions, path) -> VariableLayout:
+def _close_loops(layout: VariableLayout, motions: Motions, path) -> VariableLayout:
     """The layout with the dependent coordinates' guess closing the loops, point by point."""
     d = motions.dependent
     start = (np.array(m) for m in ca.Function("starting_motion", [layout.x], [motions.Q, motions.V, motions.A])(layout.guess))
@@ -561,7 +481,7 @@ def _close_loops(layout: VariableLayout, motions: _Motions, path) -> VariableLay
 
 # --- read-back ---
 
-def _readback(x: ca.MX, pm, Z: ca.MX, time_row: ca.MX, motions: _Motions, K: int, term_exprs: ca.MX,
+def _readback(x: ca.MX, pm, Z: ca.MX, time_row: ca.MX, motions: Motions, K: int, term_exprs: ca.MX,
               term_names: list) -> ReadBack:
     """The functions of x that a Result is read from: time, q, v, a, every output, the objective terms."""
     all_outputs = output_function(pm).map(K)(Z)
@@ -608,50 +528,6 @@ def _joint_bounds(spec, model, names, free, element_bounds: dict, hints=None) ->
     return JointBounds(lower, upper, start, end, free_names)
 
 
-def _full_matrix(rows_free: ca.MX, free: list, fixed_values: np.ndarray, K: int, explicit: dict) -> ca.MX:
-    """Stack free rows (decision expressions), explicit rows (functions of time and parameters) and fixed
-    rows (constants) into an (n, K) matrix."""
-    rows = []
-    it = iter(range(rows_free.shape[0]))
-    for i in range(len(fixed_values)):
-        if i in free:
-            rows.append(rows_free[next(it), :])
-        elif i in explicit:
-            rows.append(explicit[i])
-        else:
-            rows.append(ca.MX(ca.DM(np.full((1, K), fixed_values[i]))))
-    return ca.vertcat(*rows)
-
-
-
-def _solved_joint(c, motion, Q, V, A, names):
-    """(q, v, a) rows of the joint that makes combination ``c`` follow ``motion`` exactly:
-    q_j = (m − Σ_{k≠j} w_k q_k) / w_j (and the same for v and a)."""
-    rows = []
-    for level, M in zip(motion, (Q, V, A)):
-        rest = level
-        for joint, weight in c.combination.items():
-            if joint != c.solve_for:
-                rest = rest - weight * M[names.index(joint), :]
-        rows.append(rest / c.combination[c.solve_for])
-    return tuple(rows)
-
-
-def _element_limits(lo: float, hi: float, bound) -> tuple[float, float]:
-    """Joint limits narrowed by a force element's (lower, upper), either None (e.g. a joint an element lets
-    move one way only)."""
-    if bound is None:
-        return lo, hi
-    return (lo if bound[0] is None else max(lo, bound[0])), (hi if bound[1] is None else min(hi, bound[1]))
-
-
-def _limits(model, i) -> tuple[float, float]:
-    """Finite joint limits of coordinate i (±10 where the URDF gives none)."""
-    lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-    return (float(lo) if np.isfinite(lo) and lo > -1e10 else -10.0, float(hi) if np.isfinite(hi) and hi < 1e10 else 10.0)
-
-
-
 def _releases_final(goals: list, method: str, elements) -> bool:
     """Whether the final point is an instant (see collocation.py): a goal (take-off) asks for it, and some
     actuator's forces may change at once there (an element with ``instant_forces``; elements without the
@@ -688,7 +564,6 @@ def _midpoint_acceleration(requested: str, method: str, elements, path) -> str:
     return requested
 
 
-
 def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess: float, release_final: bool,
                 midpoint_acceleration: str):
     """The transcription named in the spec, on its (possibly graded) mesh."""
@@ -701,7 +576,6 @@ def _trajectory(spec: ProblemSpec, bounds: JointBounds, T: ca.MX, duration_guess
     breaks = mesh_nodes(spec.control_points - spec.spline_order + 1, spec.refine_after, spec.refine_factor)
     return bspline(spec.intervals, bounds, T, duration_guess, spec.control_points, spec.spline_order,
                    nodes=nodes, breaks=breaks)
-
 
 
 def _model(spec: ProblemSpec) -> _Model:
@@ -718,7 +592,6 @@ def _model(spec: ProblemSpec) -> _Model:
     g = float(np.linalg.norm(model.gravity.linear))
     return _Model(human, SymbolicDynamics(model), SymbolicDynamics(person), mass * g, g,
                   [model.joints[j].idx_v for j in env])
-
 
 
 def _point_blocks(pm, traj, names, requested_sizes, sizes, y_sym, supports=()) -> tuple[list, dict]:
