@@ -291,9 +291,6 @@ class Result:
                 raise ValueError(f"Result.{name}: missing (required when its name list is not empty)")
             if value.shape != shape:
                 raise ValueError(f"Result.{name}: expected shape {shape}, got {value.shape}")
-        for name in ("objective_terms", "summary", "summary_units", "constraint_violations", "subject"):
-            for key in getattr(self, name):
-                _check_key(name, key)
         if set(self.summary_units) != set(self.summary):
             missing = sorted(set(self.summary) - set(self.summary_units))
             extra = sorted(set(self.summary_units) - set(self.summary))
@@ -315,9 +312,6 @@ class Result:
         return self
 
     def _validate_outputs(self) -> None:
-        for name in ("outputs", "output_units", "output_dims", "output_labels", "output_descriptions"):
-            for key in getattr(self, name):
-                _check_key(name, key)
         for name in ("output_units", "output_dims"):
             _check_same_keys(name, getattr(self, name), "outputs", self.outputs)
         for name in ("output_labels", "output_descriptions"):
@@ -344,9 +338,6 @@ class Result:
                                  f"of length {value.shape[-1]}")
 
     def _validate_parameters(self) -> None:
-        for name in ("parameters", "parameter_units", "parameter_free", "parameter_descriptions"):
-            for key in getattr(self, name):
-                _check_key(name, key)
         for name in ("parameter_units", "parameter_free"):
             _check_same_keys(name, getattr(self, name), "parameters", self.parameters)
         _check_subset("parameter_descriptions", self.parameter_descriptions, "parameters", self.parameters)
@@ -436,12 +427,6 @@ def _check_names(field_name: str, names: list[str]) -> None:
     if len(set(names)) != len(names):
         dup = sorted({s for s in names if names.count(s) > 1})
         raise ValueError(f"Result.{field_name}: duplicate name(s) {dup}")
-
-
-def _check_key(field_name: str, key: str) -> None:
-    # Keys become HDF5 dataset names: no "/" and not "." or empty.
-    if not key or key == "." or "/" in key:
-        raise ValueError(f"Result.{field_name}: key {key!r} is not allowed (empty, '.' or containing '/')")
 
 
 def _check_same_keys(field_name: str, values: dict, of_name: str, of: dict) -> None:

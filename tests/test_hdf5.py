@@ -142,7 +142,6 @@ def test_result_without_muscles_or_contacts_gets_empty_arrays():
     (dict(summary_units={"jump_height": "m"}), "Result.summary_units"),
     (dict(objective=1.0), "Result.objective_terms"),  # terms no longer sum to the objective
     (dict(muscle_force=None), "Result.muscle_force"),
-    (dict(summary={"a/b": 1.0}, summary_units={"a/b": "m"}), "Result.summary"),
     (dict(reports=["jump", "jump"]), "Result.reports"),
 ])
 def test_validate_names_the_bad_field(changes, field):
@@ -172,12 +171,8 @@ def changed_declared(**changes) -> dict:
     (dict(output_labels={"crank_angle": ["t"] * 9}), r"Result\.output_labels: 'crank_angle' has only the node"),
     (dict(output_labels={"pedal_force": ["x"]}), r"Result\.output_labels: .*\['pedal_force'\] not in outputs"),
     (dict(output_descriptions={"pedal_force": "?"}), r"Result\.output_descriptions: .*\['pedal_force'\]"),
-    (dict(outputs={"foot/drift": np.zeros(9)}, output_units={"foot/drift": "m"},
-          output_dims={"foot/drift": ["node"]}), r"Result\.outputs: key 'foot/drift' is not allowed"),
     (dict(parameter_units={"seat_height": None}), r"Result\.parameter_units: .*missing \['seat_height'\]"),
     (dict(parameter_free={"saddle": True}), r"Result\.parameter_free: .*extra \['saddle'\]"),
-    (dict(parameters={"a/b": 1.0}, parameter_units={"a/b": "m"}, parameter_free={"a/b": False}),
-     r"Result\.parameters: key 'a/b' is not allowed"),
 ])
 def test_validate_declared_outputs_and_parameters(changes, message):
     with pytest.raises(ValueError, match=message):
@@ -305,6 +300,54 @@ def test_round_trip_declared_outputs_parameters_reports(tmp_path):
         assert seat.shape == () and seat[()] == 0.71 and seat.attrs["unit"] == "m"
         assert seat.attrs["free"] == 1 and f["/parameters/crank_length"].attrs["free"] == 0
         assert list(f["/problem/reports"].asstr()[()]) == ["jump", "pedaling"]
+
+
+#: labels HDF5 cannot take as dataset names as they are (issue 26: a pedaling goal's "T cadence / 60 - 1")
+AWKWARD_KEYS = ["T cadence / 60 - 1", ".", "..", "", "a%2Fb", "100 %", "/lead", "trail/", "x//y", " "]
+
+
+def with_awkward_keys() -> Result:
+    """make_result with every dict-keyed group holding the awkward keys (and its usual ones)."""
+    keys = AWKWARD_KEYS
+    values = {k: 0.1 * (i + 1) for i, k in enumerate(keys)}
+    terms = {"jump_height": -0.5, **values}
+    n = 9
+    outputs = {k: np.full(n, float(i)) for i, k in enumerate(keys)}
+    return make_result(
+        objective=math.fsum(terms.values()), objective_terms=terms,
+        summary=dict(values), summary_units={k: "m" for k in keys},
+        constraint_violations={"dynamics": 1e-3, **values},
+        outputs=outputs, output_units={k: "N" for k in keys}, output_dims={k: ["node"] for k in keys},
+        output_labels={}, output_descriptions={k: f"output {k!r}" for k in keys},
+        parameters=dict(values), parameter_units={k: "1" for k in keys}, parameter_free={k: False for k in keys},
+        parameter_descriptions={k: "" for k in keys}, converged=False, status="Maximum_Iterations_Exceeded")
+
+
+def test_any_label_is_stored_and_read_back(tmp_path):
+    """Labels with '/', '.', '%' or empty are data: every dict-keyed group reads back the same dict, in order,
+    and a plain HDF5 reader finds the verbatim label in the dataset's `key` attribute."""
+    r = with_awkward_keys()
+    path = tmp_path / "labels.h5"
+    write_result(path, r)
+    back = read_result(path)
+    assert_results_equal(r, back)
+    assert list(back.constraint_violations) == list(r.constraint_violations)
+    with h5py.File(path, "r") as f:
+        g = f["/solver/constraint_violations"]
+        found = {hdf5.key_of(name, ds): ds[()] for name, ds in g.items()}
+        assert found == r.constraint_violations
+        assert all(("/" not in name and name != ".") for name in g)
+        assert "key" not in g["dynamics"].attrs       # plain labels are written as before
+        assert g[hdf5.dataset_name("T cadence / 60 - 1")].attrs["key"] == "T cadence / 60 - 1"
+
+
+def test_dataset_names_are_a_reversible_escape():
+    for key in AWKWARD_KEYS + ["plain", "jump_height", "%", "%%2F"]:
+        name = hdf5.dataset_name(key)
+        assert name and name not in (".", "..") and "/" not in name
+        assert hdf5.unescape(name) == key
+    assert hdf5.dataset_name("plain") == "plain"
+    assert len({hdf5.dataset_name(k) for k in AWKWARD_KEYS}) == len(AWKWARD_KEYS)
 
 
 def test_round_trip_large_declared_output_is_compressed(tmp_path):
@@ -546,3 +589,17 @@ HOPPER_URDF = """<?xml version="1.0"?>
     <origin xyz="0 0 0.45"/><axis xyz="0 -1 0"/><limit lower="-3" upper="3" effort="1e6" velocity="100"/></joint>
 </robot>
 """
+
+
+def test_labels_of_files_before_1_4_are_their_names(tmp_path):
+    """A 1.3 file has no `key` attributes; a name with '%' is the label as is (no unescaping)."""
+    path = tmp_path / "old.h5"
+    r = make_result(summary={"grade_%": 4.8}, summary_units={"grade_%": "1"})
+    write_result(path, r)
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = "1.3"
+        g = f["/summary"]
+        assert g["grade_%25"].attrs["key"] == "grade_%"
+        g.move("grade_%25", "grade_%")
+        del g["grade_%"].attrs["key"]
+    assert read_result(path).summary == {"grade_%": 4.8}

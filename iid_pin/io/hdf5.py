@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import re
 from pathlib import Path
 
 import h5py
@@ -15,7 +16,7 @@ from iid_pin.base.atomic import atomic_path
 from iid_pin.result import OuterHistory, Result
 
 SCHEMA = "iid_pin.result"
-SCHEMA_VERSION = "1.3"
+SCHEMA_VERSION = "1.4"
 #: Files with this major version can be read (any minor: minor versions only add things).
 SUPPORTED_MAJOR = 1
 
@@ -25,6 +26,41 @@ _NO_DESCRIPTION = "(no description given)"  # description attribute of an output
 CASE_DESCRIPTIONS = {"study": "the study file's name", "case": "the case's name (condition_criterion)",
                      "condition": "the condition's name", "criterion": "the criterion (p1q2, ..., maxmax)",
                      "problem_sha256": "SHA-256 of the case's effective problem text (/problem/text)"}
+
+
+# ====================================================================== labels as dataset names
+_ESCAPED = {"%": "%25", "/": "%2F", "\0": "%00"}
+_EMPTY_NAME = "%"   # never an escape's result otherwise: every literal "%" becomes "%25"
+
+
+def dataset_name(key: str) -> str:
+    """The dataset name of a label (a key of a dict-keyed group): the label itself when HDF5 takes it as a
+    name, else the label with "%", "/" and NUL written as %XX ("." and ".." as %2E), "" as "%". Reversible
+    (``unescape``); the file also keeps the verbatim label in the dataset's ``key`` attribute."""
+    name = "".join(_ESCAPED.get(c, c) for c in key)
+    if name in (".", ".."):
+        return "%2E" * len(name)
+    return name or _EMPTY_NAME
+
+
+def unescape(name: str) -> str:
+    """The label of a dataset name made by ``dataset_name``."""
+    if name == _EMPTY_NAME:
+        return ""
+    return re.sub(r"%([0-9A-F]{2})", lambda m: chr(int(m.group(1), 16)), name)
+
+
+def key_of(name: str, ds: h5py.Dataset) -> str:
+    """The label a dataset stands for: its ``key`` attribute (escaped names, schema 1.4), else its name
+    (then no escape was needed, and files before 1.4 hold the labels verbatim)."""
+    return _text(ds.attrs["key"]) if "key" in ds.attrs else name
+
+
+def _keep_key(ds: h5py.Dataset, key: str) -> h5py.Dataset:
+    """Record the verbatim label on a dataset whose name had to be escaped."""
+    if dataset_name(key) != key:
+        ds.attrs["key"] = key
+    return ds
 
 
 # ====================================================================== writing
@@ -130,22 +166,23 @@ def _write_all(f: h5py.File, r: Result) -> None:
     g = _group(f, "outputs")
     for key, data in r.outputs.items():
         description = r.output_descriptions[key] or _NO_DESCRIPTION
-        _array(g, key, data, r.output_units[key], description, " x ".join(r.output_dims[key]))
+        ds = _keep_key(_array(g, dataset_name(key), data, r.output_units[key], description,
+                              " x ".join(r.output_dims[key])), key)
         if key in r.output_labels:
-            g[key].attrs.create("labels", np.array(r.output_labels[key], dtype=object),
-                                dtype=h5py.string_dtype("utf-8"))
+            ds.attrs.create("labels", np.array(r.output_labels[key], dtype=object), dtype=h5py.string_dtype("utf-8"))
 
     g = _group(f, "parameters")
     for key, value in r.parameters.items():
-        _scalar(g, key, value, r.parameter_units[key], r.parameter_descriptions[key] or _NO_DESCRIPTION)
-        g[key].attrs["free"] = np.int8(r.parameter_free[key])
+        ds = _scalar(g, dataset_name(key), value, r.parameter_units[key],
+                     r.parameter_descriptions[key] or _NO_DESCRIPTION)
+        _keep_key(ds, key).attrs["free"] = np.int8(r.parameter_free[key])
 
     if r.outer is not None:
         _write_outer(_group(f, "outer"), r.outer)
     if r.case:
         g = _group(f, "case")
         for key, value in r.case.items():
-            _string(g, key, value, "sweep case: " + CASE_DESCRIPTIONS.get(key, key))
+            _keep_key(_string(g, dataset_name(key), value, "sweep case: " + CASE_DESCRIPTIONS.get(key, key)), key)
 
 
 def _write_outer(g: h5py.Group, h: OuterHistory) -> None:
@@ -182,9 +219,10 @@ def _describe(ds: h5py.Dataset, unit: str, description: str) -> None:
     ds.attrs["description"] = description
 
 
-def _string(g: h5py.Group, name: str, value: str, description: str) -> None:
+def _string(g: h5py.Group, name: str, value: str, description: str) -> h5py.Dataset:
     ds = g.create_dataset(name, data=value, dtype=h5py.string_dtype("utf-8"))
     _describe(ds, "", description)
+    return ds
 
 
 def _strings(g: h5py.Group, name: str, values: list[str], description: str) -> None:
@@ -193,19 +231,21 @@ def _strings(g: h5py.Group, name: str, values: list[str], description: str) -> N
     _describe(ds, "", description)
 
 
-def _scalar(g: h5py.Group, name: str, value, unit: str, description: str) -> None:
+def _scalar(g: h5py.Group, name: str, value, unit: str, description: str) -> h5py.Dataset:
     data = value if isinstance(value, np.generic) else np.float64(value)
     ds = g.create_dataset(name, data=data)
     _describe(ds, unit, description)
+    return ds
 
 
 def _scalar_dict(g: h5py.Group, values: dict[str, float], units: dict[str, str], description: str) -> None:
+    """One scalar dataset per label (any string: escaped where HDF5 needs it, see dataset_name)."""
     for key, value in values.items():
-        _scalar(g, key, value, units.get(key, ""), description)
+        _keep_key(_scalar(g, dataset_name(key), value, units.get(key, ""), description), key)
 
 
 def _array(g: h5py.Group, name: str, data: np.ndarray, unit: str | list[str], description: str,
-           dims: str) -> None:
+           dims: str) -> h5py.Dataset:
     data = np.asarray(data, dtype=np.float64)
     options = {}
     if data.size >= _COMPRESS_MIN_SIZE and all(data.shape):
@@ -218,6 +258,7 @@ def _array(g: h5py.Group, name: str, data: np.ndarray, unit: str | list[str], de
         _describe(ds, columns[0] if len(set(columns)) == 1 else "mixed (see column_units)", description)
         ds.attrs.create("column_units", np.array(columns, dtype=object), dtype=h5py.string_dtype("utf-8"))
     ds.attrs["dims"] = dims
+    return ds
 
 
 # ====================================================================== reading
@@ -406,10 +447,11 @@ def _read_outer(f: h5py.File, name: str) -> OuterHistory:
 
 
 def _datasets(g: h5py.Group, name: str):
+    """(label, dataset) of each dataset of a dict-keyed group, in the file's order."""
     for key, ds in g.items():
         if not isinstance(ds, h5py.Dataset):
             raise UserError(f"unexpected group {ds.name!r}", file=name, key=ds.name)
-        yield key, ds
+        yield key_of(key, ds), ds
 
 
 def _description(ds: h5py.Dataset) -> str:
