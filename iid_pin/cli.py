@@ -1,14 +1,23 @@
 """The ``iid-pin`` command: solve, sweep, validate, play, plot, export, bench."""
 
 import argparse
+import datetime
+import io
+import os
 import signal
 import sys
+import tempfile
 import threading
+import traceback
 from pathlib import Path
 
 from iid_pin.base.errors import UserError
 
-EXIT_OK, EXIT_FAILED, EXIT_USER = 0, 1, 2
+#: exit codes of every subcommand (README): 0 done (converged), 1 failed (not converged, results still
+#: written), 2 bad input, 3 internal error (one line, the traceback in a log file), 141 closed pipe (128 + SIGPIPE)
+EXIT_OK, EXIT_FAILED, EXIT_USER, EXIT_INTERNAL, EXIT_PIPE = 0, 1, 2, 3, 141
+DEBUG_ENV = "IID_PIN_DEBUG"        # set (not "" or "0"): an internal error prints its traceback
+LOG_DIR_ENV = "IID_PIN_LOG_DIR"    # where internal-error logs go (default: the system's temp folder)
 
 
 def _print_summary(result, out_path, out=None) -> None:
@@ -79,6 +88,8 @@ def run_bench(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="iid-pin", description=__doc__.splitlines()[0] if __doc__ else "")
+    parser.add_argument("--debug", action="store_true",
+                        help=f"on an internal error print the Python traceback (also: {DEBUG_ENV}=1)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     solve = sub.add_parser("solve", help="solve a problem file and write an HDF5 result")
@@ -138,17 +149,70 @@ def _add_view_commands(sub) -> None:
 
 
 def main(argv=None) -> int:
-    """Entry point of the console script; user errors print one message and exit with code 2."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Entry point of the console script. User errors print one message (exit 2); an internal error prints one
+    line naming what failed and the log file with its traceback (exit 3; ``--debug``: the traceback); a closed
+    output pipe (``| head``) ends quietly (exit 141)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    command = next((a for a in argv if not a.startswith("-")), "iid-pin")
     try:
-        return args.run(args)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        code = args.run(args)
+        sys.stdout.flush()           # a closed pipe shows here, not at the interpreter's exit
+        return code
     except UserError as exc:
         print(f"iid-pin: error: {exc}", file=sys.stderr)
         return EXIT_USER
     except KeyboardInterrupt:
         print("iid-pin: interrupted", file=sys.stderr)
         return EXIT_FAILED
+    except BrokenPipeError:
+        _drop_stdout()
+        return EXIT_PIPE
+    except Exception as exc:         # noqa: BLE001 - the last resort: one line, never a traceback
+        return _internal_error(exc, command, argv, debug)
+
+
+def _drop_stdout() -> None:
+    """The reader of our output has gone: send what is still buffered to /dev/null (a real stdout only)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
+
+
+def _internal_error(exc: Exception, command: str, argv: list, debug: bool) -> int:
+    """Print one line (what failed, where, the log file with the traceback), or the traceback with ``debug``."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno} ({frames[-1].name})" if frames else ""
+    lines = str(exc).strip().splitlines()
+    what = f"{type(exc).__name__}: {lines[0][:200] if lines else ''}"
+    details = "".join(traceback.format_exception(exc))
+    if debug:
+        print(details, end="", file=sys.stderr)
+    log = _write_log(command, argv, details)
+    see = f"traceback in {log}" if log else "run again with --debug for the traceback"
+    print(f"iid-pin: internal error in {command}: {what}{where}; {see}", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def _write_log(command: str, argv: list, details: str) -> Path | None:
+    """The internal error's log file (IID_PIN_LOG_DIR or the temp folder), or None if it cannot be written."""
+    from iid_pin import __version__
+
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    try:
+        folder = Path(os.environ.get(LOG_DIR_ENV) or tempfile.gettempdir())
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(prefix=f"iid-pin-error-{stamp}-", suffix=".log", dir=folder)
+        with os.fdopen(handle, "w", encoding="utf-8") as f:
+            f.write(f"iid-pin {__version__}, Python {sys.version.split()[0]}, command: iid-pin {' '.join(argv)}\n"
+                    f"internal error in {command}:\n{details}")
+        return Path(name)
+    except OSError:
+        return None
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ class CaseOutcome:
 @dataclass
 class CaseRecord:
     """One case's line in the summary. ``ran``: "solved" in this run, "skipped" (its file matched), "error"
-    (no result: the solve raised or its worker kept dying) or "not run" (the sweep was interrupted)."""
+    (no file: the solve raised, its worker kept dying or its file could not be written) or "not run" (the sweep was interrupted)."""
 
     name: str
     ran: str
@@ -55,10 +55,18 @@ def solve_case(spec, guess) -> CaseOutcome:
     try:
         result, built = solve_problem(spec, guess=guess, warm_start=guess is None)
     except Exception as exc:      # noqa: BLE001 - recorded as the case's status
-        text = str(exc).strip().splitlines()
-        return CaseOutcome(None, None, f"{type(exc).__name__}: {text[-1][:200] if text else ''}")
-    following = built.guess_at(built.last_x) if built is not None and result.converged else None
+        return CaseOutcome(None, None, error_status(exc))
+    try:
+        following = built.guess_at(built.last_x) if built is not None and result.converged else None
+    except Exception:             # noqa: BLE001 - the next case of the condition starts cold instead
+        following = None
     return CaseOutcome(result, following, result.status)
+
+
+def error_status(exc: BaseException) -> str:
+    """A case's status for an exception: its type and the last line of its message (at most 200 characters)."""
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[-1][:200] if text else ''}"
 
 
 def case_path(out_dir: Path, case) -> Path:
@@ -112,16 +120,21 @@ def _outcome(future) -> CaseOutcome:
         return future.result()
     if future.status == "cancelled":
         return CaseOutcome(None, None, "Cancelled")
-    exc = future.exception()
-    return CaseOutcome(None, None, f"{type(exc).__name__}: {str(exc).strip()[:200]}")
+    return CaseOutcome(None, None, error_status(future.exception()))
 
 
 def _store(study, case, outcome: CaseOutcome, out_dir: Path, start: str) -> CaseRecord:
-    """Write the case's file (marked not converged when it did not), or record the error."""
+    """Write the case's file (marked not converged when it did not), or record the error (also the file's:
+    the case then has no file and the sweep goes on)."""
     if outcome.result is None:
         return CaseRecord(case.name, "error", False, outcome.status, 0, float("nan"), "", start)
-    r = replace(outcome.result, case=case.identity(study), notes=START_NOTE + start)
-    path = write_result(case_path(out_dir, case), r)
+    try:
+        r = replace(outcome.result, case=case.identity(study), notes=START_NOTE + start)
+        path = write_result(case_path(out_dir, case), r)
+    except Exception as exc:      # noqa: BLE001 - recorded as the case's status
+        result = outcome.result
+        return CaseRecord(case.name, "error", False, error_status(exc), result.iterations, result.wall_time, "",
+                          start)
     return CaseRecord(case.name, "solved", r.converged, r.status, r.iterations, r.wall_time, str(path), start)
 
 
