@@ -564,7 +564,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     if dependent is not None:       # close the loops in the starting guess, point by point
         start_q, start_v, start_a = (np.array(m) for m in ca.Function("starting_motion", [x], [Q, V, A])(x0))
         closed = consistent_guess(position_loops, dependent_joints, start_q, start_v, start_a,
-                                  limits[:, 0], limits[:, 1], spec.path)
+                                  limits[:, 0], limits[:, 1], spec.path, "posture" if guess is None else "guess")
         block = np.concatenate([m.ravel(order="F") for m in closed])
         x0[dependent_start:dependent_start + block.size] = np.clip(
             block, lbx[dependent_start:dependent_start + block.size], ubx[dependent_start:dependent_start + block.size])

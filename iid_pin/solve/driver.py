@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 
 from iid_pin.problem.build import BuiltProblem, build_problem
+from iid_pin.problem.dependent import LoopsNotClosed
 from iid_pin.problem.spec import ProblemSpec
 from iid_pin.result import Result, file_sha256, units_from_model
 from iid_pin.base.errors import UserError
@@ -172,18 +173,41 @@ class PreparedProblem:
 
 
 COARSE_FACTOR = 6      # the warm-start mesh has N/6 intervals
+COARSE_FALLBACK = 3    # ... or N/3 when the first one's solution cannot be closed on the fine mesh
 MIN_WARM_START = 24    # meshes finer than this are warm-started from a coarse solve
+REVOLUTION_MARGIN = 1.25   # derived duration bounds: T/1.25 .. 1.25 T around one revolution's T
+REVOLUTION_GUESS_TOL = 0.01   # a duration guess within 1 % of one revolution's T is kept
 
 
-def coarse_guess(spec: ProblemSpec, out=None, stop=None):
-    """Solve the same problem on a coarse collocation mesh, as the initial guess for the fine one
-    (mesh continuation). Returns (result, guess) of the coarse solve, or (None, None) when the mesh is too
-    small to be worth it; the result is not converged when the coarse solve failed or was stopped."""
+def revolution_duration(spec: ProblemSpec) -> ProblemSpec:
+    """The spec with its duration following from the cadence where one revolution fixes it (a
+    ``one_revolution`` constraint on a fixed cadence parameter: T = 60/cadence): a bound of ``[duration]``
+    that would exclude T moves to T/1.25 or 1.25 T, and a guess more than 1 % off becomes T. Other specs are
+    returned as they are."""
+    parameters = {p.name: p for p in spec.parameters}
+    for goal in spec.goals:
+        cadence = parameters.get(goal.params.get("cadence")) if goal.term == "one_revolution" else None
+        if cadence is None or cadence.free or not cadence.value > 0 or goal.mode != "constraint":
+            continue
+        T = 60.0 / cadence.value
+        low = spec.duration_min if spec.duration_min < T else T / REVOLUTION_MARGIN
+        high = spec.duration_max if spec.duration_max > T else T * REVOLUTION_MARGIN
+        guess = spec.duration_guess if abs(spec.duration_guess - T) <= REVOLUTION_GUESS_TOL * T else T
+        if (guess, low, high) != (spec.duration_guess, spec.duration_min, spec.duration_max):
+            spec = replace(spec, duration_guess=guess, duration_min=low, duration_max=high)
+    return spec
+
+
+def coarse_guess(spec: ProblemSpec, out=None, stop=None, factor: int = COARSE_FACTOR):
+    """Solve the same problem on a coarse collocation mesh (N/``factor`` intervals, at least 8), as the
+    initial guess for the fine one (mesh continuation). Returns (result, guess) of the coarse solve, or
+    (None, None) when the mesh is too small to be worth it; the result is not converged when the coarse solve
+    failed or was stopped."""
     if spec.intervals < MIN_WARM_START:
         return None, None
     # B-spline problems start from a coarse Hermite–Simpson solve (their control points are fitted to it)
     method = "hermite_simpson" if spec.method == "bspline" else spec.method
-    coarse = replace(spec, intervals=max(8, spec.intervals // COARSE_FACTOR), method=method)
+    coarse = replace(spec, intervals=coarse_intervals(spec, factor), method=method)
     prepared = PreparedProblem(build_problem(coarse), stop)
     result = prepared.solve(out=None)
     if out is not None:
@@ -192,27 +216,69 @@ def coarse_guess(spec: ProblemSpec, out=None, stop=None):
     return result, prepared.built.guess_at(prepared.last_x)
 
 
+def coarse_intervals(spec: ProblemSpec, factor: int) -> int:
+    return max(8, spec.intervals // factor)
+
+
+def _warm_built(spec: ProblemSpec, out, stop):
+    """(coarse result, fine problem built from its solution), trying the coarse meshes in turn; (None, None)
+    when there is none to use (too small a mesh, a coarse solve that did not converge, or no coarse solution
+    whose resampling closes the loops: the caller builds the cold guess). A stopped coarse solve: (result, None)."""
+    tried = set()
+    for factor in (COARSE_FACTOR, COARSE_FALLBACK):
+        if coarse_intervals(spec, factor) in tried:
+            continue
+        tried.add(coarse_intervals(spec, factor))
+        try:
+            coarse, coarse_x = coarse_guess(spec, out, stop, factor=factor)
+        except LoopsNotClosed as exc:       # the coarse mesh's own cold guess: the fine one may still close
+            _note(out, f"warm start skipped ({exc})")
+            continue
+        if coarse is None or coarse.status == "Interrupted_By_User":
+            return coarse, None
+        if not coarse.converged:
+            return None, None
+        try:
+            return coarse, build_problem(spec, guess=coarse_x)
+        except LoopsNotClosed as exc:
+            _note(out, f"warm start not used ({exc})")
+    return None, None
+
+
+def _note(out, text: str) -> None:
+    if out is not None:
+        print(text, file=out, flush=True)
+
+
 def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=None,
                   stop=None) -> tuple[Result, BuiltProblem]:
     """Build, solve and read back one problem; the Result says whether it converged.
 
     With ``warm_start`` a fine collocation mesh starts from the solution on a mesh six times coarser (the
-    reported wall time and iterations include both solves); ``guess`` (a build.Guess) starts from a given
-    solution instead. ``stop``: a threading.Event that ends the solve at the next iteration."""
-    coarse = None
-    if guess is None and warm_start:
-        coarse, coarse_x = coarse_guess(spec, out, stop)
+    reported wall time and iterations include both solves), or three times coarser when that solution cannot
+    be closed on the fine mesh, or cold; ``guess`` (a build.Guess) starts from a given solution instead (cold
+    when it cannot be closed). The duration follows from the cadence where one revolution fixes it
+    (``revolution_duration``). ``stop``: a threading.Event that ends the solve at the next iteration."""
+    spec = revolution_duration(spec)
+    coarse, built = None, None
+    if guess is not None:
+        try:
+            built = build_problem(spec, guess=guess)
+        except LoopsNotClosed as exc:
+            _note(out, f"starting guess not used ({exc})")
+    elif warm_start:
+        coarse, built = _warm_built(spec, out, stop)
         if coarse is not None and coarse.status == "Interrupted_By_User":
             return coarse, None               # Ctrl-C during the warm start: keep what we have
-        guess = coarse_x if coarse is not None and coarse.converged else None
-        coarse = coarse if guess is not None else None
-    built = build_problem(spec, guess=guess)
+    warm = built is not None                # x0 is a solution: IPOPT's warm-start settings
+    if built is None:
+        coarse, built = None, build_problem(spec)
     if out is not None:
         n_x, n_g = built.nlp["x"].shape[0], built.nlp["g"].shape[0]
         print(f"{spec.name}: {spec.method}, {spec.intervals} intervals, {n_x} variables, "
               f"{n_g} constraints", file=out, flush=True)
     prepared = PreparedProblem(built, stop)
-    result = prepared.solve(warm_start=built.x0 if guess is not None else None, out=out)
+    result = prepared.solve(warm_start=built.x0 if warm else None, out=out)
     if coarse is not None:
         result = replace(result, iterations=result.iterations + coarse.iterations,
                          wall_time=result.wall_time + coarse.wall_time)

@@ -37,7 +37,8 @@ class CaseOutcome:
 @dataclass
 class CaseRecord:
     """One case's line in the summary. ``ran``: "solved" in this run, "skipped" (its file matched), "error"
-    (no file: the solve raised, its worker kept dying or its file could not be written) or "not run" (the sweep was interrupted)."""
+    (no file: the solve raised, its worker kept dying or its file could not be written) or "not run" (the
+    sweep was interrupted)."""
 
     name: str
     ran: str
