@@ -164,7 +164,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
                               _element_blocks(pm, element_vars, elements, guess, traj), ctx.variables,
                               spec.parameters, params, guess)
     if motions.dependent is not None:
-        layout = _close_loops(layout, motions, spec.path)
+        layout = _close_loops(layout, motions, spec.path, "posture" if guess is None else "guess")
     # the label names generated C functions: only identifier characters (a URDF may be called "model.v2.urdf")
     label = re.sub(r"\W", "_", f"{spec.urdf.stem}_points") if spec.solver.compile else None
     objective, g_expr, y_value, derivatives = lifted_derivatives(layout.x, rows.objective, rows.g, rows.y, Z, rows.point,
@@ -471,11 +471,12 @@ def _decision_vector(traj, T: ca.MX, duration_guess: float, duration_range: tupl
     return VariableLayout.of(blocks)
 
 
-def _close_loops(layout: VariableLayout, motions: Motions, path) -> VariableLayout:
-    """The layout with the dependent coordinates' guess closing the loops, point by point."""
+def _close_loops(layout: VariableLayout, motions: Motions, path, source: str) -> VariableLayout:
+    """The layout with the dependent coordinates' guess closing the loops, point by point; ``source`` says
+    where the unclosed guess came from ("posture" of the file, or a previous solution's "guess")."""
     d = motions.dependent
     start = (np.array(m) for m in ca.Function("starting_motion", [layout.x], [motions.Q, motions.V, motions.A])(layout.guess))
-    closed = consistent_guess(d.loops, d.joints, *start, d.limits[:, 0], d.limits[:, 1], path)
+    closed = consistent_guess(d.loops, d.joints, *start, d.limits[:, 0], d.limits[:, 1], path, source)
     return layout.with_guess("dependent", np.concatenate([m.ravel(order="F") for m in closed]))
 
 
