@@ -104,9 +104,9 @@ def jumps_both_forms(tmp_path_factory):
 
 
 def test_eliminated_excitations_reach_the_same_optimum(jumps_both_forms):
-    (variable, built_v), (eliminated, built_e) = jumps_both_forms["variable"], jumps_both_forms["eliminated"]
+    (variable, prepared_v), (eliminated, prepared_e) = jumps_both_forms["variable"], jumps_both_forms["eliminated"]
     assert variable.converged and eliminated.converged
-    assert built_e.nlp["x"].numel() == built_v.nlp["x"].numel() - 12 * variable.n_nodes   # no excitations
+    assert prepared_e.built.nlp["x"].numel() == prepared_v.built.nlp["x"].numel() - 12 * variable.n_nodes   # no excitations
     assert eliminated.objective == pytest.approx(variable.objective, rel=1e-6)
     np.testing.assert_allclose(eliminated.outputs["muscles_activation"], variable.outputs["muscles_activation"],
                                atol=5e-3)
