@@ -388,19 +388,42 @@ def classify(outcome: Outcome, mutant: Path) -> Outcome:
 
 
 # --- the run ---
-def fuzz(files: list[Path], per_file: int, seed: int, mode: str, jobs: int, timeout: float,
-         workdir: Path, out=None) -> list[Outcome]:
-    """Make and run every file's mutants on ``jobs`` workers; the outcomes, classified, in file and mutant order."""
-    tasks = []
+@dataclass(frozen=True)
+class Mutant:
+    """One mutant written to its own folder."""
+
+    file: str                # the stem of the file it was made of
+    index: int
+    mutation: Mutation
+    path: Path
+    kind: str                # "problem" or "study"
+
+
+def write_mutants(files: list[Path], per_file: int, seed: int, workdir: Path) -> list[Mutant]:
+    """Every file's mutants, each written to ``workdir/STEM/INDEX/NAME.toml``."""
+    mutants = []
     for source in files:
         data, chosen = plan_file(source, per_file, seed)
         for i, mutation in enumerate(chosen):
             folder = workdir / source.stem / f"{i:04d}"
             folder.mkdir(parents=True)
-            mutant = folder / source.name
-            changed = apply(localize(data, source, mutation), mutation)
-            mutant.write_text(dumps(changed), encoding="utf-8")
-            tasks.append((source.stem, i, mutation, mutant, file_kind(data)))
+            path = folder / source.name
+            path.write_text(dumps(apply(localize(data, source, mutation), mutation)), encoding="utf-8")
+            mutants.append(Mutant(source.stem, i, mutation, path, file_kind(data)))
+    return mutants
+
+
+def run_here(mutant: Mutant, mode: str = "load") -> Outcome:
+    """Run one mutant in this process (for tests: no hang or crash protection) and classify it."""
+    code, stderr = run_one(mode, mutant.path, mutant.kind, mutant.mutation.key)
+    left = leftovers(mutant.path.parent, mutant.path)
+    return classify(Outcome(mutant.file, mutant.index, mutant.mutation, code, stderr, left), mutant.path)
+
+
+def fuzz(files: list[Path], per_file: int, seed: int, mode: str, jobs: int, timeout: float,
+         workdir: Path, out=None) -> list[Outcome]:
+    """Make and run every file's mutants on ``jobs`` workers; the outcomes, classified, in file and mutant order."""
+    tasks = write_mutants(files, per_file, seed, workdir)
     pending: queue.Queue = queue.Queue()
     for task in tasks:
         pending.put(task)
@@ -412,12 +435,12 @@ def fuzz(files: list[Path], per_file: int, seed: int, mode: str, jobs: int, time
         try:
             while True:
                 try:
-                    stem, i, mutation, mutant, kind = pending.get_nowait()
+                    m = pending.get_nowait()
                 except queue.Empty:
                     return
-                code, stderr = worker.run(mutant, kind, mutation.key, timeout)
-                outcome = Outcome(stem, i, mutation, code, stderr, leftovers(mutant.parent, mutant))
-                results[(stem, i)] = classify(outcome, mutant)
+                code, stderr = worker.run(m.path, m.kind, m.mutation.key, timeout)
+                outcome = Outcome(m.file, m.index, m.mutation, code, stderr, leftovers(m.path.parent, m.path))
+                results[(m.file, m.index)] = classify(outcome, m.path)
                 if out is not None and len(results) % 100 == 0:
                     print(f"  {len(results)}/{len(tasks)} mutants, {time.perf_counter() - started:.0f} s",
                           file=out, flush=True)
@@ -429,7 +452,7 @@ def fuzz(files: list[Path], per_file: int, seed: int, mode: str, jobs: int, time
         t.start()
     for t in threads:
         t.join()
-    return [results[(stem, i)] for stem, i, *_ in tasks]
+    return [results[(m.file, m.index)] for m in tasks]
 
 
 def report(outcomes: list[Outcome], lines: int = 3) -> str:
