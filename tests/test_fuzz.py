@@ -57,3 +57,30 @@ def test_sample_of_mutants_loads_cleanly(source, tmp_path):
         outcome = fuzz.run_here(mutant)
         assert outcome.category in ("accepted", "rejected") and not outcome.why, \
             f"{mutant.mutation.describe()}: {outcome.category} {outcome.why}\n{outcome.stderr}"
+
+
+def _mutant(tmp_path, stem: str, mutation: fuzz.Mutation, mode: str = "load") -> fuzz.Outcome:
+    source = fuzz.PROBLEMS / f"{stem}.toml"
+    mutant = fuzz.write_mutant(source, tomllib.loads(source.read_text()), mutation, tmp_path / "m")
+    return fuzz.run_here(mutant, mode)
+
+
+@pytest.mark.parametrize("value", [[1.0, 2.0], {"fuzz": 1.0}])
+def test_a_goal_parameter_of_the_wrong_type_is_rejected_by_the_reader(tmp_path, value):
+    """Found by the fuzzer (pedaling#38, #137): a list as one_revolution's cadence was a TypeError in the build."""
+    outcome = _mutant(tmp_path, "pedaling", fuzz.Mutation("retype", ("constraint", 0, "cadence"), value))
+    assert outcome.category == "rejected" and not outcome.why
+    assert "[constraint[0].cadence] must be a string" in outcome.stderr
+
+
+def test_a_nan_fourier_coefficient_guess_is_rejected(tmp_path):
+    """Found by the fuzzer (pedaling#188): A = [.., nan] passed the bound check and ended in a LinAlgError."""
+    outcome = _mutant(tmp_path, "pedaling", fuzz.Mutation("nan", ("coordinates", "pedal_angle_r", "A", 2), math.nan))
+    assert outcome.category == "rejected" and "[coordinates.pedal_angle_r.A]" in outcome.stderr
+
+
+def test_an_element_named_by_a_list_is_rejected(tmp_path):
+    """Found by the fuzzer (svj#136): takeoff's contact = [1.0, 2.0] was a TypeError (unhashable) in the build."""
+    outcome = _mutant(tmp_path, "svj", fuzz.Mutation("retype", ("constraint", 3, "contact"), [1.0, 2.0]), "build")
+    assert outcome.category == "rejected" and not outcome.why, outcome.stderr
+    assert "[constraint[3]]" in outcome.stderr and "by its name" in outcome.stderr

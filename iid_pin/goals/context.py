@@ -81,6 +81,8 @@ class GoalContext:
     def element(self, kind: str, name: str | None = None):
         """The force element called ``name``, or the only one of this kind when ``name`` is None."""
         if name is not None:
+            if not isinstance(name, str):
+                raise KeyError(f"the {kind} element must be given by its name (a string), got {name!r}")
             if name not in self.elements or self.elements[name].kind != kind:
                 known = [n for n, e in self.elements.items() if e.kind == kind]
                 raise KeyError(f"no {kind} element {name!r}; known: {', '.join(known) or '(none)'}")

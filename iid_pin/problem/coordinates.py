@@ -145,8 +145,8 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
     if kind == "fourier" and coefficients_of is None:
         for label, guesses in (("A", guess_a), ("B", guess_b)):
             if not isinstance(guesses, list) or len(guesses) > harmonics or not all(
-                    isinstance(g, (int, float)) and not isinstance(g, bool) for g in guesses):
-                raise t.error(label, f"must be a list of at most {harmonics} numbers (coefficient guesses)")
+                    isinstance(g, (int, float)) and not isinstance(g, bool) and np.isfinite(g) for g in guesses):
+                raise t.error(label, f"must be a list of at most {harmonics} finite numbers (coefficient guesses)")
         inert = spec.inert()
         for i, pname in enumerate(spec.coefficient_names()):
             guesses = guess_a if i < harmonics else guess_b

@@ -143,10 +143,7 @@ def _goals(tables: list, default_mode: str, taken: set) -> list:
         enabled = t.boolean("enabled", True)
         params = {}
         for pname, default in goal.params.items():
-            if isinstance(default, (int, float)) and not isinstance(default, bool):
-                params[pname] = t.number(pname, default)
-            else:
-                params[pname] = t.raw(pname, default)
+            params[pname] = _goal_param(t, pname, default)
         t.finish()
         if mode == "constraint" and goal.modes == ("cost", "constraint") and not (math.isfinite(lower)
                                                                                 or math.isfinite(upper)):
@@ -155,6 +152,22 @@ def _goals(tables: list, default_mode: str, taken: set) -> list:
         if enabled:
             goals.append(GoalSpec(term, name, mode, weight, lower, upper, params, t.key))
     return goals
+
+
+def _goal_param(t: Table, name: str, default):
+    """A goal parameter, of its default's type (a name, a flag, a list of names, a table of numbers); a
+    parameter without a default (None) is checked by its goal."""
+    if isinstance(default, bool):
+        return t.boolean(name, default)
+    if isinstance(default, (int, float)):
+        return t.number(name, default)
+    if isinstance(default, str):
+        return t.string(name, default)
+    if isinstance(default, list):
+        return t.string_list(name, default)
+    if isinstance(default, dict):
+        return t.number_map(name, default)
+    return t.raw(name, default)
 
 
 def _elements(root: Table) -> list:

@@ -44,6 +44,7 @@ PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 FILE_KEYS = {"problem": (("model", "urdf"), ("subject", "mass_from_reference")), "study": (("study", "problem"),)}
 BOUND_PAIRS = (("lower", "upper"), ("min", "max"))
 RETYPED = {"string": "fuzz", "integer": 3, "float": 2.5, "bool": True, "list": [1.0, 2.0], "table": {"fuzz": 1.0}}
+STRUCTURAL = ("removed", "empty table", "empty array")   # mutations whose effect shows at another key
 MARK = "@@fuzz@@ "
 _REMOVE = object()
 
@@ -360,10 +361,13 @@ def leftovers(folder: Path, mutant: Path) -> list[str]:
 
 
 def names_key(message: str, mutation: Mutation) -> bool:
-    """Whether a rejection names the mutated key (or its new spelling) or the table it is in."""
+    """Whether a rejection names the mutated key (or its new spelling) or a table it is in. A removed or emptied
+    table or array is missed elsewhere: then any key named will do."""
+    if mutation.kind in STRUCTURAL:
+        return "[" in message
     keys = [p for p in mutation.path if isinstance(p, str)][-1:] + [mutation.rename] * (mutation.rename is not None)
-    table = dotted(mutation.path[:-1])
-    return any(k in message for k in keys) or bool(table and table in message)
+    tables = [dotted(mutation.path[:n]) for n in range(1, len(mutation.path))]
+    return any(k in message for k in keys) or any(f"[{t}" in message for t in tables)
 
 
 def classify(outcome: Outcome, mutant: Path) -> Outcome:
@@ -404,13 +408,16 @@ def write_mutants(files: list[Path], per_file: int, seed: int, workdir: Path) ->
     mutants = []
     for source in files:
         data, chosen = plan_file(source, per_file, seed)
-        for i, mutation in enumerate(chosen):
-            folder = workdir / source.stem / f"{i:04d}"
-            folder.mkdir(parents=True)
-            path = folder / source.name
-            path.write_text(dumps(apply(localize(data, source, mutation), mutation)), encoding="utf-8")
-            mutants.append(Mutant(source.stem, i, mutation, path, file_kind(data)))
+        mutants += [write_mutant(source, data, m, workdir / source.stem / f"{i:04d}", i) for i, m in enumerate(chosen)]
     return mutants
+
+
+def write_mutant(source: Path, data: dict, mutation: Mutation, folder: Path, index: int = 0) -> Mutant:
+    """The mutant of ``source`` (parsed: ``data``) written to ``folder`` under the source's name."""
+    folder.mkdir(parents=True)
+    path = folder / source.name
+    path.write_text(dumps(apply(localize(data, source, mutation), mutation)), encoding="utf-8")
+    return Mutant(source.stem, index, mutation, path, file_kind(data))
 
 
 def run_here(mutant: Mutant, mode: str = "load") -> Outcome:
