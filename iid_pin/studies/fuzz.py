@@ -33,6 +33,7 @@ import tempfile
 import threading
 import time
 import tomllib
+from dataclasses import replace
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -252,8 +253,7 @@ def _run_in_process(mode: str, path: Path, kind: str, key: str) -> int:
             if mode == "build":
                 from iid_pin.problem.build import build_problem
 
-                spec.solver["compile"] = False
-                build_problem(spec)
+                build_problem(replace(spec, solver=replace(spec.solver, compile=False)))
     except UserError as exc:
         print(f"iid-pin: error: {exc}", file=sys.stderr)
         return 2
