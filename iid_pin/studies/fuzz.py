@@ -33,9 +33,8 @@ import tempfile
 import threading
 import time
 import tomllib
-from dataclasses import replace
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from iid_pin.problem.toml_writer import dumps
