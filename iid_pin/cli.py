@@ -16,9 +16,9 @@ def _print_summary(result, out_path, out=None) -> None:
     s, u = result.summary, result.summary_units
     print(f"status                {result.status} ({'converged' if result.converged else 'NOT converged'})", file=out)
     print(f"objective             {result.objective:+.6f}", file=out)
-    from iid_pin.tasks import LABELS
+    from iid_pin.registry import registry
 
-    for key, label in LABELS:
+    for key, label in registry().labels:
         if key in s:
             print(f"{label:<22}{s[key]:.4f} {u.get(key, '')}", file=out)
     for name, value in result.objective_terms.items():

@@ -2,7 +2,7 @@
 """The take-off posture of a jump result, explained: `python scripts/takeoff_posture.py RESULT.h5 [--last 8]`
 prints the joint angles at take-off, each muscle's operating point there, the COM's vertical velocity per
 joint and its acceleration split into joint accelerations and the velocity-product term over the last
-points, and the highest COM over the toe at several knee angles (iid_pin/validation/takeoff.py;
+points, and the highest COM over the toe at several knee angles (iid_pin/tasks/jump/takeoff.py;
 docs/mesh_convergence.md, Take-off posture)."""
 
 import argparse
@@ -12,7 +12,7 @@ import numpy as np
 
 from iid_pin.io.hdf5 import read_result
 from iid_pin.model.loading import load_human
-from iid_pin.validation.takeoff import balanced_height, com_split, muscle_state
+from iid_pin.tasks.jump.takeoff import balanced_height, com_split, muscle_state
 
 
 def main() -> None:

@@ -25,8 +25,8 @@ from iid_pin.model.environment import graded_gravity
 from iid_pin.problem.spec import load_problem
 from iid_pin.sweep.run import plan
 from iid_pin.sweep.study import Criterion, chain_order, make_cases, read_study
-from iid_pin.validation.crank import CrankCurves, Prediction, crank_report
-from iid_pin.viz.pedaling import plot_criteria
+from iid_pin.tasks.pedaling.validation import CrankCurves, Prediction, crank_report
+from iid_pin.tasks.pedaling.figures import plot_criteria
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "pedaling.toml"
@@ -347,6 +347,6 @@ def test_crank_reference_must_cover_the_revolution(tmp_path, swept):
     assert code == 2 and "does not cover one revolution: no sample between 180 and 0 deg" in err.getvalue()
     with pytest.raises(UserError, match="has no crank-angle column"):
         (tmp_path / "x.csv").write_text("angle,crank_moment\n0,1\n90,2\n")
-        from iid_pin.validation.crank import read_crank_reference
+        from iid_pin.tasks.pedaling.validation import read_crank_reference
 
         read_crank_reference(tmp_path / "x.csv")

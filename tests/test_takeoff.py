@@ -1,4 +1,4 @@
-"""The take-off analysis (iid_pin/validation/takeoff.py) on urdf/svj.urdf: the COM split against finite
+"""The take-off analysis (iid_pin/tasks/jump/takeoff.py) on urdf/svj.urdf: the COM split against finite
 differences, the muscle operating point at optimal length, the balanced COM height of the knee study."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from iid_pin.model.loading import load_human
-from iid_pin.validation.takeoff import balanced_height, com_split, muscle_state
+from iid_pin.tasks.jump.takeoff import balanced_height, com_split, muscle_state
 
 ROOT = Path(__file__).resolve().parents[1]
 # the bundled SVJ's take-off (docs/mesh_convergence.md): root_x, root_z, root_pitch, ankle, knee, hip, lumbar

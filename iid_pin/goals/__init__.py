@@ -1,13 +1,13 @@
-"""Goals: objective and constraint terms in one registry, looked up by the ``term`` of a problem file's
-``[[objective]]`` or ``[[constraint]]`` table. A goal with a value can be a cost (weight · value) or a
-constraint (lower <= value <= upper), as OpenSim Moco's ``mode``; a goal without one only adds
-constraints."""
+"""Goals: objective and constraint terms, looked up by the ``term`` of a problem file's ``[[objective]]`` or
+``[[constraint]]`` table in ``iid_pin.registry.registry().goals`` (the generic ones below plus each task's).
+A goal with a value can be a cost (weight · value) or a constraint (lower <= value <= upper), as OpenSim
+Moco's ``mode``; a goal without one only adds constraints."""
 
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Callable
 
 from iid_pin.goals import generic, metabolics
-from iid_pin.tasks import crank, jump, pedaling
 
 BOTH, CONSTRAINT_ONLY = ("cost", "constraint"), ("constraint",)
 
@@ -27,7 +27,7 @@ class Goal:
 
 _MUSCLE = {"muscles": None, "normalize": "strength"}
 
-GOALS = {
+GENERIC_GOALS = MappingProxyType({
     "muscle_activity": Goal(generic.muscle_activity, {"p": 2.0, "q": 2.0, **_MUSCLE}),
     "muscle_effort": Goal(generic.muscle_effort, {"p": 2.0, **_MUSCLE}),
     "max_max": Goal(generic.max_max, {"upper_bound": 10.0, **_MUSCLE}),
@@ -42,14 +42,6 @@ GOALS = {
     "activation_dynamics": Goal(generic.activation_dynamics,
                                 {"activation_time": 0.015, "deactivation_time": 0.060, "muscles": None},
                                 CONSTRAINT_ONLY),
-    "jump_height": Goal(jump.jump_height, {}),
-    "no_countermovement": Goal(jump.no_countermovement, {}, CONSTRAINT_ONLY),
-    "takeoff_rotation": Goal(jump.takeoff_rotation, {"limit": 0.0, "axes": ["y"]}, CONSTRAINT_ONLY),
-    "takeoff": Goal(jump.takeoff, {"contact": None}, CONSTRAINT_ONLY, releases_final_acceleration=True),
-    "one_revolution": Goal(pedaling.one_revolution, {"cadence": "cadence"}, CONSTRAINT_ONLY),
     "metabolic_energy": Goal(metabolics.metabolic_energy, dict(metabolics.MARGARIA_PARAMS)),
     "bhargava_energy": Goal(metabolics.bhargava_energy, dict(metabolics.BHARGAVA_PARAMS)),
-    "crank_rotation": Goal(crank.crank_rotation, {"crank": "crank", "start": "A", "start_points": dict(crank.START_POINTS),
-                                                  "angle": crank.ROTATION_DEG, "loop": None},
-                           CONSTRAINT_ONLY, guess=crank.rotation_guess),
-}
+})

@@ -17,7 +17,6 @@ import pinocchio as pin
 from iid_pin.elements import ELEMENTS
 from iid_pin.elements.model_context import ModelContext
 from iid_pin.base.errors import UserError
-from iid_pin.goals import GOALS
 from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model
 from iid_pin.model.loading import load_human
@@ -28,6 +27,7 @@ from iid_pin.problem.derivatives import lifted_derivatives
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
 from iid_pin.problem.spline_design import check_bounds, control_names
+from iid_pin.registry import registry
 from iid_pin.transcription.base import JointBounds, mesh_nodes, state_defects
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
@@ -94,7 +94,7 @@ def _goal_guesses(spec: ProblemSpec) -> dict:
     ends); such joints need no [initial] posture."""
     hints = {}
     for gs in spec.goals:
-        hook = GOALS[gs.term].guess
+        hook = registry().goals[gs.term].guess
         if hook is not None:
             try:
                 hints.update(hook(gs.params))
@@ -254,7 +254,7 @@ def _releases_final(spec, elements) -> bool:
     trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and nothing checks the
     acceleration inside the interval, so the optimizer stretches h until the force states can switch within
     it and buys final speed with a(T) (measured in docs/mesh_convergence.md)."""
-    asked = any(GOALS[gs.term].releases_final_acceleration for gs in spec.goals)
+    asked = any(registry().goals[gs.term].releases_final_acceleration for gs in spec.goals)
     instant = any(getattr(e, "instant_forces", False) for e in elements)
     return asked and (instant or spec.method == "trapezoidal")
 
@@ -493,7 +493,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
     for gs in spec.goals:
         ctx.key = gs.name
         try:
-            value = GOALS[gs.term].function(ctx, gs.params)
+            value = registry().goals[gs.term].function(ctx, gs.params)
         except KeyError as exc:
             raise UserError(f"{exc.args[0]}", file=spec.path, key=gs.key) from None
         if value is None:

@@ -6,14 +6,13 @@ from pathlib import Path
 
 from iid_pin.elements import ELEMENTS
 from iid_pin.base.errors import UserError
-from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
+from iid_pin.registry import registry
 from iid_pin.base.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.nlp.complex import INITIAL
 from iid_pin.nlp.criteria import CRITERIA
-from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 from iid_pin.transcription.collocation import MIDPOINT_ACCELERATIONS
 
@@ -124,9 +123,10 @@ def _goals(tables: list, default_mode: str, taken: set) -> list:
     goals = []
     for t in tables:
         term = t.string("term", required=True)
-        if term not in GOALS:
-            raise t.error("term", f"unknown goal {term!r}{suggest(term, GOALS)}; known: {', '.join(sorted(GOALS))}")
-        goal = GOALS[term]
+        goals = registry().goals
+        if term not in goals:
+            raise t.error("term", f"unknown goal {term!r}{suggest(term, goals)}; known: {', '.join(sorted(goals))}")
+        goal = goals[term]
         name = t.string("name", term if term not in taken else f"{term}_{len(taken)}")
         if name in taken:
             raise t.error("name", f"goal name {name!r} is used twice")
@@ -397,9 +397,10 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     description = study.string("description", "")
     reports = study.string_list("reports")
     for report in reports:
-        if report not in REPORTS:
-            raise study.error("reports", f"unknown report {report!r}{suggest(report, REPORTS)}; "
-                                         f"known: {', '.join(sorted(REPORTS))}")
+        known = registry().reports
+        if report not in known:
+            raise study.error("reports", f"unknown report {report!r}{suggest(report, known)}; "
+                                         f"known: {', '.join(sorted(known))}")
     study.finish()
 
     model = root.table("model", required=True)

@@ -10,7 +10,7 @@ from iid_pin.result import Result, file_sha256, units_from_model
 from iid_pin.base.errors import UserError
 from iid_pin.nlp.ipopt import IpoptSolver, SolveOutcome
 from iid_pin.nlp.scaling import variable_scale
-from iid_pin.tasks import DERIVED_OUTPUTS, REPORTS
+from iid_pin.registry import registry
 
 FIXED_OUTPUTS = ("com", "com_velocity", "tau_muscle", "tau_contact", "tau_reserve")
 
@@ -121,12 +121,13 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
         problem_text=spec.text, problem_path=str(spec.path), model_path=str(spec.urdf),
         model_sha256=file_sha256(spec.urdf), subject=spec.subject, gravity=gravity,
     )
+    tasks = registry()
     for report in spec.reports:
-        if report in DERIVED_OUTPUTS:
-            result = _with_outputs(result, DERIVED_OUTPUTS[report](result, built))
+        if report in tasks.derived_outputs:
+            result = _with_outputs(result, tasks.derived_outputs[report](result, built))
     summary, units = {}, {}
     for report in spec.reports:
-        values, value_units = REPORTS[report](result, built)
+        values, value_units = tasks.reports[report](result, built)
         summary.update(values)
         units.update(value_units)
     summary["objective"] = float(outcome.objective)

@@ -19,6 +19,7 @@ from iid_pin.sweep.progress import Progress, clock
 from iid_pin.sweep.run import execute, plan, prebuild
 from iid_pin.sweep.study import make_cases, read_study
 from iid_pin.sweep.summary import findings, summary_rows, write_summary
+from iid_pin.sweep.validation import find_references, write_validation
 
 EXIT_OK, EXIT_FAILED = 0, 1
 
@@ -39,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--retry-failed", action="store_true",
                         help="solve again the cases whose file exists but did not converge")
     parser.add_argument("--no-figures", action="store_true", help="do not write the comparison figures")
+    parser.add_argument("--reference-dir", metavar="DIR",
+                        help="measured curves, one file per condition (<condition>.csv|.txt|.mot|.sto): each "
+                             "task's validation table (validation.csv, validation.md) and dashed curves in its figures")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     return parser
 
@@ -73,6 +77,9 @@ def run(args) -> int:
         raise UserError(f"must be 0 to 256, got {args.workers}", key="--workers")
     workers = study.workers if args.workers is None else args.workers
     cases = make_cases(study)
+    references = {}
+    if args.reference_dir is not None:
+        references = find_references(args.reference_dir, [c.name for c in study.conditions])
     out_dir = Path(args.output) if args.output else Path("results") / study.name
     records, chains = plan(study, cases, out_dir, args.retry_failed)
     todo = sum(len(chain) for chain in chains.values())
@@ -106,11 +113,15 @@ def run(args) -> int:
     if not args.no_figures:
         from iid_pin.sweep.figures import write_figures
 
-        written += write_figures(cases, rows, out_dir, load)
+        written += write_figures(cases, rows, out_dir, load, references)
+    checked, tables = write_validation(cases, rows, out_dir, load, references) if references else ([], [])
     if out is not None:
         for note in findings(rows):
             print(f"  {note}", file=out)
+        for table in tables:
+            print(table, file=out)
         print(f"{'interrupted: ' if interrupted else ''}{sum(r.converged for r in rows)}/{len(rows)} cases converged, "
               f"{clock(time.perf_counter() - started)} wall time; wrote {', '.join(str(p) for p in written[:2])}"
-              f"{f' and {len(written) - 2} figures' if len(written) > 2 else ''}", file=out)
+              f"{f' and {len(written) - 2} figures' if len(written) > 2 else ''}"
+              f"{f', {len(checked)} validation files' if checked else ''}", file=out)
     return EXIT_OK if all(r.converged for r in rows) and not interrupted else EXIT_FAILED

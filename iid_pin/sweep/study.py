@@ -1,6 +1,6 @@
 """The study file of a sweep (TOML, read as strictly as problem files): a base problem, the conditions and the
-criteria. A condition is the pedaling study's cadence, power and grade, or a generic list of problem-file
-overrides (``set``); without ``[criteria]`` the one criterion is the base problem's objective. Every
+criteria. A condition is a generic list of problem-file overrides (``set``) or of a kind a task registers
+(``registry().condition_kinds``: the pedaling study's cadence, power and grade); without ``[criteria]`` the one criterion is the base problem's objective. Every
 (condition, criterion) pair is one case: the base problem with ``--set`` overrides, whose effective text (and
 so its SHA-256) says exactly what was solved. See docs/problem_format.md, "Sweeps"."""
 
@@ -13,29 +13,12 @@ from iid_pin.base.errors import UserError
 from iid_pin.problem.spec import ProblemSpec, load_problem
 from iid_pin.base.toml_reader import Table, read_toml, suggest
 from iid_pin.problem.toml_writer import value_text
+from iid_pin.registry import registry
 
 EXPONENTS = (1, 5)                       # the seed's p, q ∈ {1, ..., 5}
 CRITERION_TERMS = ("muscle_activity", "max_max")
 KEPT_OBJECTIVE_KEYS = ("weight", "muscles", "normalize")   # what a criterion keeps of the base objective
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
-
-
-@dataclass(frozen=True)
-class Condition:
-    """One row of the seed's table: cadence (rpm), power (W) and the grade (rise over run, 0.048 = 4.8 %)."""
-
-    name: str
-    cadence: float
-    power: float
-    grade: float
-    description: str
-
-    kind = "pedaling"
-
-    def overrides(self) -> list[str]:
-        """Where the condition goes in the base problem."""
-        return [f"parameters.cadence.value={self.cadence!r}", f"parameters.power.value={self.power!r}",
-                f"model.grade={self.grade!r}"]
 
 
 @dataclass(frozen=True)
@@ -46,9 +29,14 @@ class SetCondition:
     sets: tuple
     description: str
     kind = "set"
+    columns = ("set",)
 
     def overrides(self) -> list[str]:
         return list(self.sets)
+
+    def cells(self) -> list[str]:
+        """The summary CSV's cells of the condition (under ``columns``)."""
+        return ["; ".join(self.sets)]
 
 
 @dataclass(frozen=True)
@@ -106,7 +94,7 @@ class Study:
 
     @property
     def kind(self) -> str:
-        """The conditions' kind: "pedaling" (cadence/power) or "set" (overrides)."""
+        """The conditions' kind: "set" (overrides) or a registered one, e.g. "pedaling" (cadence/power)."""
         return self.conditions[0].kind
 
 
@@ -115,7 +103,7 @@ class Case:
     """One problem of the sweep: its spec (plain data, sent to a worker) and the hash of its effective text."""
 
     name: str
-    condition: Condition | SetCondition
+    condition: object              # a SetCondition or a registered kind's condition
     criterion: Criterion | BaseCriterion
     spec: ProblemSpec
     sha256: str
@@ -164,11 +152,12 @@ def _criteria(root: Table) -> tuple[list, str | None]:
 
 
 def _set_condition(name: str, t: Table) -> SetCondition:
-    """``set = ["key=value", ...]`` (and a description); nothing of the pedaling condition's."""
-    both = [k for k in ("cadence", "power", "grade") if k in t.data]
-    if both:
-        raise t.error("set", f"a condition is either a set of overrides or cadence/power/grade, not both "
-                             f"(here also {', '.join(both)})")
+    """``set = ["key=value", ...]`` (and a description); no key of a registered condition kind."""
+    for kind in registry().condition_kinds.values():
+        both = [k for k in kind.keys if k in t.data]
+        if both:
+            raise t.error("set", f"a condition is either a set of overrides or {'/'.join(kind.keys)}, not both "
+                                 f"(here also {', '.join(both)})")
     sets = t.string_list("set")
     description = t.string("description", "")
     t.finish()
@@ -181,21 +170,20 @@ def _set_condition(name: str, t: Table) -> SetCondition:
     return SetCondition(name, tuple(sets), description)
 
 
-def _condition(name: str, t: Table) -> Condition | SetCondition:
+def _condition(name: str, t: Table):
     if not _NAME.fullmatch(name):
         raise UserError("condition names use letters, digits, '_' and '-' (they name files)", file=t.file, key=t.key)
     if "set" in t.data:
         return _set_condition(name, t)
-    cadence = t.number("cadence", required=True)
-    power = t.number("power", required=True)
-    grade = t.number("grade", 0.0, low=-0.5, high=0.5)
-    description = t.string("description", "")
-    t.finish()
-    if cadence <= 0:
-        raise t.error("cadence", f"must be > 0 rpm, got {cadence:g}")
-    if power <= 0:
-        raise t.error("power", f"must be > 0 W, got {power:g}")
-    return Condition(name, cadence, power, grade, description)
+    kinds = registry().condition_kinds
+    chosen = [k for k in kinds.values() if any(key in t.data for key in k.keys)]
+    if not chosen and len(kinds) == 1:      # its reader names the missing keys
+        chosen = list(kinds.values())
+    if len(chosen) != 1:
+        known = "; ".join(f"{'/'.join(k.keys)} ({n})" for n, k in kinds.items())
+        raise t.error("set", f"a condition is a set of overrides, set = [...], or the keys of one condition kind: "
+                             f"{known or '(none registered)'}")
+    return chosen[0].read(name, t)
 
 
 def _selected(defined: dict, names: list, file, key: str) -> list:
@@ -209,21 +197,14 @@ def _selected(defined: dict, names: list, file, key: str) -> list:
     return [defined[n] for n in names] if names else list(defined.values())
 
 
-def _check_pedaling_base(problem: Path, file) -> None:
-    """The cadence and power conditions set [parameters.cadence] and [parameters.power]: they must be there."""
-    data, _ = read_toml(problem)
-    for name in ("cadence", "power"):
-        if not isinstance(data.get("parameters", {}).get(name), dict):
-            raise UserError(f"the base problem {problem} has no [parameters.{name}]: the conditions set its value",
-                            file=file, key="study.problem")
-
-
 def _check_kinds(defined: dict, file) -> None:
     """One kind of condition per study (the summary's columns follow it)."""
-    kinds = {c.kind for c in defined.values()}
+    kinds = list(dict.fromkeys(c.kind for c in defined.values()))
     if len(kinds) > 1:
         sets = ", ".join(n for n, c in defined.items() if c.kind == "set")
-        raise UserError(f"mixes cadence/power conditions with set conditions ({sets}): use one kind per study",
+        other = next(k for k in kinds if k != "set")
+        label = registry().condition_kinds[other].label if other in registry().condition_kinds else other
+        raise UserError(f"mixes {label} conditions with set conditions ({sets}): use one kind per study",
                         file=file, key="conditions")
 
 
@@ -273,7 +254,7 @@ def read_study(path, overrides=(), conditions=None, intervals: int | None = None
     table.finish()
     root.finish()
     if not defined:
-        raise UserError("no condition: add [conditions.NAME] tables with cadence and power, or with set = [...]",
+        raise UserError("no condition: add [conditions.NAME] tables with set = [...] (or cadence and power)",
                         file=path, key="conditions")
     _check_kinds(defined, path)
     chosen = _selected(defined, names, path, "sweep.conditions")
@@ -283,8 +264,9 @@ def read_study(path, overrides=(), conditions=None, intervals: int | None = None
         if intervals < 2:
             raise UserError(f"must be >= 2, got {intervals}", key="--intervals")
         sets = [*sets, f"transcription.intervals={intervals}"]
-    if chosen[0].kind == "pedaling":
-        _check_pedaling_base(problem, path)
+    kind = registry().condition_kinds.get(chosen[0].kind)
+    if kind is not None and kind.check_base is not None:
+        kind.check_base(problem, path)
     index, base = (None, {}) if isinstance(criteria[0], BaseCriterion) else _base_objective(problem, wanted, path)
     return Study(path, name, description, problem, chosen, criteria, [*sets, *overrides], index, base,
                  workers, warm_start)

@@ -1,7 +1,7 @@
 """The sweep's summary: one row per case (its condition and criterion, how it ran, and the headline numbers of
-its result file, the reports' summary), as CSV and Markdown, with a few findings across the criteria. A pedaling
-study's Markdown has the pedaling columns and findings; any other study's has every headline number with its
-unit."""
+its result file, the reports' summary), as CSV and Markdown, with a few findings across the criteria. A study
+whose condition kind is registered (``registry().condition_kinds``, e.g. pedaling's) has that kind's Markdown
+columns and findings; any other study's Markdown has every headline number with its unit."""
 
 import csv
 import io
@@ -13,12 +13,7 @@ import numpy as np
 
 from iid_pin.result import muscle_ratio
 from iid_pin.base.atomic import write_text_atomic
-
-#: the Markdown table's headline columns: (summary key, header)
-MARKDOWN_COLUMNS = (("criterion", "criterion value"), ("peak_crank_moment", "peak M (N m)"),
-                    ("peak_after_tdc", "at (deg after TDC)"), ("pedal_angle_range", "pedal-angle range (deg)"),
-                    ("knee_flexion_bdc", "knee at BDC (deg)"), ("peak_activation", "max f/N"))
-
+from iid_pin.registry import registry
 
 @dataclass
 class Row:
@@ -29,10 +24,9 @@ class Row:
     criterion: str
     p: int | None
     q: int | None
-    cadence: float          # nan for a set condition
-    power: float
-    grade: float
-    sets: tuple             # a set condition's overrides (empty for cadence/power)
+    kind: str               # the condition's kind: "set" or a registered one
+    columns: tuple          # the CSV headers of what the condition sets, and its cells
+    cells: list
     ran: str
     converged: bool
     status: str
@@ -58,8 +52,7 @@ def summary_rows(cases: list, records: dict, load) -> list:
     for case in cases:
         record = records.get(case.name)
         c, k = case.condition, case.criterion
-        pedal = [getattr(c, name, math.nan) for name in ("cadence", "power", "grade")]
-        row = Row(case.name, c.name, k.name, k.p, k.q, *pedal, getattr(c, "sets", ()), "not run", False, "", 0,
+        row = Row(case.name, c.name, k.name, k.p, k.q, c.kind, tuple(c.columns), c.cells(), "not run", False, "", 0,
                   math.nan, "")
         if record is not None:
             row.ran, row.converged, row.status = record.ran, record.converged, record.status
@@ -82,30 +75,22 @@ def _units(rows: list) -> dict:
     return {k: u for row in rows for k, u in row.units.items()}
 
 
-def is_pedaling(rows: list) -> bool:
-    """Whether the rows are a pedaling study's (cadence/power conditions)."""
-    return bool(rows) and not rows[0].sets
-
-
-def _condition_columns(rows: list) -> tuple[list, object]:
-    """The header and a row -> cells function of what the conditions set."""
-    if is_pedaling(rows):
-        return (["set_cadence [rpm]", "set_power [W]", "set_grade [1]"],
-                lambda r: [f"{r.cadence:g}", f"{r.power:g}", f"{r.grade:g}"])
-    return ["set"], lambda r: ["; ".join(r.sets)]
+def _kind(rows: list):
+    """The registered condition kind of the rows (None: set conditions, or no rows)."""
+    return registry().condition_kinds.get(rows[0].kind) if rows else None
 
 
 def summary_csv(rows: list) -> str:
     """Every column: the case, what its condition set, how it ran, then each headline number as ``key [unit]``."""
     keys, units = _keys(rows), _units(rows)
-    header, cells = _condition_columns(rows)
+    header = list(rows[0].columns) if rows else ["set"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["case", "condition", "criterion", "p", "q", *header, "ran", "converged", "status", "iterations",
                      "wall_time [s]", "start", "file", *(f"{k} [{units.get(k, '')}]" for k in keys)])
     for r in rows:
         writer.writerow([r.case, r.condition, r.criterion, "" if r.p is None else r.p, "" if r.q is None else r.q,
-                         *cells(r), r.ran, int(r.converged), r.status, r.iterations, f"{r.wall_time:.3f}", r.start,
+                         *r.cells, r.ran, int(r.converged), r.status, r.iterations, f"{r.wall_time:.3f}", r.start,
                          Path(r.file).name if r.file else "", *(f"{r.values[k]:.6g}" if k in r.values else ""
                                                                  for k in keys)])
     return buf.getvalue()
@@ -119,25 +104,10 @@ def _cell(row: Row, key: str) -> str:
 
 
 def findings(rows: list) -> list:
-    """Per condition (pedaling): the criterion with the largest and the smallest peak crank moment (and where),
-    the spread of the pedal-angle ranges; then the cases that did not converge or were not run."""
-    notes = []
-    for condition in dict.fromkeys(r.condition for r in rows if not r.sets):
-        solved = [r for r in rows if r.condition == condition and r.converged and "peak_crank_moment" in r.values]
-        if not solved:
-            continue
-        high = max(solved, key=lambda r: r.values["peak_crank_moment"])
-        low = min(solved, key=lambda r: r.values["peak_crank_moment"])
-        ranges = [r.values["pedal_angle_range"] for r in solved if "pedal_angle_range" in r.values]
-        angles = [r.values["peak_after_tdc"] for r in solved if "peak_after_tdc" in r.values]
-        note = (f"{condition}: peak crank moment highest with {high.criterion} ({high.values['peak_crank_moment']:.1f} "
-                f"N m at {high.values.get('peak_after_tdc', math.nan):.0f} deg after TDC), lowest with {low.criterion} "
-                f"({low.values['peak_crank_moment']:.1f} N m at {low.values.get('peak_after_tdc', math.nan):.0f} deg)")
-        if angles:
-            note += f"; peaks at {min(angles):.0f}-{max(angles):.0f} deg after TDC"
-        if ranges:
-            note += f"; pedal-angle range {min(ranges):.0f}-{max(ranges):.0f} deg"
-        notes.append(note)
+    """The condition kind's findings (pedaling: per condition the criteria with the largest and the smallest
+    peak crank moment); then the cases that did not converge or were not run."""
+    kind = _kind(rows)
+    notes = list(kind.findings(rows)) if kind is not None and kind.findings is not None else []
     failed = [f"{r.case} ({r.status})" for r in rows if not r.converged and r.ran != "not run"]
     if failed:
         notes.append(f"not converged: {', '.join(failed)}")
@@ -149,9 +119,11 @@ def findings(rows: list) -> list:
 
 
 def markdown_columns(rows: list) -> list:
-    """(summary key, header) of the Markdown table: pedaling's main columns, else every headline number."""
-    if is_pedaling(rows):
-        return list(MARKDOWN_COLUMNS)
+    """(summary key, header) of the Markdown table: the condition kind's main columns, else every headline
+    number."""
+    kind = _kind(rows)
+    if kind is not None and kind.markdown_columns:
+        return list(kind.markdown_columns)
     units = _units(rows)
     return [(k, f"{k} ({units[k]})" if units.get(k, "1") != "1" else k) for k in _keys(rows)]
 

@@ -1,17 +1,20 @@
-"""Task modules: the goals and reports that belong to one kind of study (jump, pedaling, crank).
+"""Tasks: one folder per kind of study (jump, pedaling, crank), each holding its goals, report, derived
+outputs, figures, validation and sweep hooks, and a ``register(registry)`` that puts them into
+``iid_pin.registry``. The built-in tasks are listed here; a third-party package adds one through an entry
+point of group ``iid_pin.tasks`` naming its module."""
 
-``REPORTS`` maps a ``[study] reports`` name to ``f(result, built) -> (values, units)``: the headline numbers
-that a problem selects. ``DERIVED_OUTPUTS`` maps a report name to ``f(result, built) -> {name: (values, unit,
-dims, labels, description)}``: per-point quantities computed after the solve, stored with the other outputs
-(before the report runs, which may read them). ``LABELS``: (summary key, printed label) in print order."""
+import importlib
+from importlib.metadata import entry_points
 
-from iid_pin.tasks.crank import LABELS as CRANK_LABELS
-from iid_pin.tasks.crank import crank_outputs, crank_report
-from iid_pin.tasks.jump import LABELS as JUMP_LABELS
-from iid_pin.tasks.jump import jump_report
-from iid_pin.tasks.pedaling import LABELS as PEDALING_LABELS
-from iid_pin.tasks.pedaling import pedaling_outputs, pedaling_report
+BUILTIN = ("iid_pin.tasks.jump", "iid_pin.tasks.pedaling", "iid_pin.tasks.crank")
+ENTRY_POINT_GROUP = "iid_pin.tasks"
 
-REPORTS = {"jump": jump_report, "pedaling": pedaling_report, "crank": crank_report}
-DERIVED_OUTPUTS = {"pedaling": pedaling_outputs, "crank": crank_outputs}
-LABELS = JUMP_LABELS + PEDALING_LABELS + CRANK_LABELS
+
+def task_modules() -> list:
+    """The task modules, built-in ones first, then those of installed packages' entry points."""
+    modules = [importlib.import_module(name) for name in BUILTIN]
+    for entry in entry_points(group=ENTRY_POINT_GROUP):
+        module = entry.load()
+        if module not in modules:
+            modules.append(module)
+    return modules

@@ -1,6 +1,7 @@
 """`iid-pin validate RESULT.h5 --reference FILE [FILE...]`: the seed-style validation table, CSV/Markdown, PNGs.
-A pedaling result, or a sweep's folder of them, is compared by crank angle instead (``crank.py``):
-`iid-pin validate results/pedaling_study --reference [COND=]FILE ...`.
+A result whose task registers its own comparison (``registry().validators``, by report name), or a sweep's
+folder of such results, is compared that task's way instead: a pedaling one by crank angle,
+`iid-pin validate results/pedaling_study --reference [COND=]FILE ...` (iid_pin/tasks/pedaling/validation.py).
 
 Wire into the CLI with ``add_arguments(subparser)`` and ``run(args) -> exit code`` (0 ok, 2 bad input).
 """
@@ -12,6 +13,7 @@ import sys
 from pathlib import Path
 
 from iid_pin.base.errors import UserError
+from iid_pin.registry import registry
 from iid_pin.validation.align import ALIGN_CHOICES, parse_alignment, parse_window
 from iid_pin.validation.quantities import result_trial
 from iid_pin.validation.readers import load_result, named_references
@@ -93,10 +95,12 @@ def _run(args) -> int:
     if args.rate is not None and not args.rate > 0:
         raise UserError(f"must be a positive rate in Hz, got {args.rate}", key="--rate")
     if Path(args.result).is_dir():
-        return _run_crank(args, _folder_results(Path(args.result)))
+        results = _folder_results(Path(args.result))
+        return _task_validator(results, str(args.result))(args, results, _quantities(args.quantity))
     result = load_result(args.result)
-    if "pedaling" in result.reports:       # by crank angle; a crank-rotation result is compared over time
-        return _run_crank(args, [(str(args.result), result)])
+    own = [report for report in result.reports if report in registry().validators]
+    if own:                 # e.g. pedaling, by crank angle; a crank-rotation result is compared over time
+        return registry().validators[own[0]](args, [(str(args.result), result)], _quantities(args.quantity))
     predicted = result_trial(result, str(args.result), mass=args.mass, displacement_origin=args.displacement_origin)
     options = ReferenceOptions(args.rate, args.jump, args.threshold, tuple(args.force_column),
                                args.displacement_origin)
@@ -136,38 +140,24 @@ def _run(args) -> int:
     return 0
 
 
+def _task_validator(results: list, folder: str):
+    """The validator of the task whose report the folder's results carry (one task per folder)."""
+    validators = registry().validators
+    owners = list(dict.fromkeys(report for _, r in results for report in r.reports if report in validators))
+    if len(owners) != 1:
+        found = ", ".join(owners) or "none"
+        raise UserError(f"a folder of results is validated by its task (reports with their own comparison: "
+                        f"{', '.join(validators) or 'none'}); its results have {found}: give one "
+                        "result file instead", file=folder)
+    return validators[owners[0]]
+
+
 def _folder_results(folder: Path) -> list:
     """(source, Result) of every result file in a sweep's folder."""
     files = sorted(p for p in folder.glob("*.h5") if ".tmp-" not in p.name)
     if not files:
         raise UserError("has no result files (*.h5)", file=str(folder))
     return [(str(p), load_result(p)) for p in files]
-
-
-def _run_crank(args, results: list) -> int:
-    """Pedaling results against curves by crank angle, averaged over conditions (validation/crank.py)."""
-    from iid_pin.validation.crank import (crank_report, format_crank_table, parse_references, read_crank_reference,
-                                          result_prediction, write_crank_report)
-
-    notes = [f"{source}: NOT converged ({r.status}), left out" for source, r in results if not r.converged]
-    predictions = [result_prediction(r, source) for source, r in results if r.converged]
-    if not predictions:
-        raise UserError("no converged pedaling result to validate", file=str(args.result))
-    references = {k: read_crank_reference(v) for k, v in parse_references(args.reference).items()}
-    rows, more = crank_report(predictions, references, _quantities(args.quantity))
-    notes += more
-    print(f"validation of {args.result} ({len(predictions)} result(s)) against {', '.join(args.reference)}, "
-          "by crank angle")
-    print(format_crank_table(rows))
-    for n in notes:
-        print(f"  {n}")
-    res = Path(args.result)
-    out = Path(args.output) if args.output else res.with_name(res.stem + "_validation")
-    meta = {"results": str(args.result), "references": ", ".join(args.reference),
-            "command": "iid-pin validate " + " ".join([str(args.result), "--reference", *args.reference])}
-    written = write_crank_report(rows, out, meta, notes)
-    print(f"wrote {len(written)} files to {out}/")
-    return 0
 
 
 def _argv(args) -> list[str]:

@@ -1,5 +1,5 @@
-"""Figures of one Result: joint angles, COM, contact forces and COP, muscle f/N, objective terms, crank
-(and a pedaling result's curves against the crank angle, iid_pin/viz/pedaling.py).
+"""Figures of one Result: joint angles, COM, contact forces and COP, muscle f/N, objective terms, and the
+figures its tasks register (``registry().plots``, e.g. a pedaling result's curves against the crank angle).
 
 Every ``plot_*`` function takes a Result and returns a matplotlib Figure (house style, Agg). The line plots
 also accept ``fig=`` (a figure made by the same function) and ``label=`` to overlay a second result or a
@@ -15,12 +15,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from iid_pin.registry import registry
 from iid_pin.result import Result
 from iid_pin.validation.chatter import result_chatter
 from iid_pin.viz import style
 from iid_pin.viz.heatmap import muscle_heat_map
-from iid_pin.viz.pedaling import is_pedaling, plot_activity_revolution, plot_pedaling
-from iid_pin.viz.crank_plots import has_crank, plot_crank
 
 _COMPONENTS = ("x", "y", "z")
 _LINESTYLES = ("-", "--", ":", "-.")
@@ -172,18 +171,20 @@ def plot_chatter(result: Result) -> Figure:
     return fig
 
 
-#: File stem -> (figure function, whether the result has data for it).
+#: File stem -> (figure function, whether the result has data for it): the generic figures.
 FIGURES: tuple[tuple[str, Callable[[Result], Figure], Callable[[Result], bool]], ...] = (
     ("joint_angles", plot_joint_angles, lambda r: True),
     ("com", plot_com, lambda r: True),
     ("grf", plot_grf, lambda r: r.n_contacts > 0),
     ("muscles", plot_muscles, lambda r: r.n_muscles > 0),
-    ("pedaling", plot_pedaling, is_pedaling),
-    ("activity_revolution", plot_activity_revolution, lambda r: is_pedaling(r) and r.n_muscles > 0),
     ("chatter", plot_chatter, lambda r: r.n_muscles > 0),
     ("objective", plot_objective_terms, lambda r: bool(r.objective_terms)),
-    ("crank", plot_crank, has_crank),
 )
+
+
+def figures() -> tuple:
+    """The generic figures, then those the tasks register, as (stem, function, applies)."""
+    return FIGURES + tuple((stem, p.function, p.applies) for stem, p in registry().plots.items())
 
 
 def plot_all(result: Result, out_dir: str | os.PathLike, progress: Callable[[str], None] | None = print
@@ -196,13 +197,14 @@ def plot_all(result: Result, out_dir: str | os.PathLike, progress: Callable[[str
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda line: None)
     written = []
-    for i, (stem, make, has_data) in enumerate(FIGURES, start=1):
+    chosen = figures()
+    for i, (stem, make, has_data) in enumerate(chosen, start=1):
         path = out / f"{stem}.png"
         if not has_data(result):
-            say(f"[{i}/{len(FIGURES)}] skipped {path.name}: nothing to plot in this result")
+            say(f"[{i}/{len(chosen)}] skipped {path.name}: nothing to plot in this result")
             continue
         fig = make(result)
         style.save_png(fig, path)
         written.append(path)
-        say(f"[{i}/{len(FIGURES)}] wrote {path}")
+        say(f"[{i}/{len(chosen)}] wrote {path}")
     return written

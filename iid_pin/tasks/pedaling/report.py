@@ -1,4 +1,4 @@
-"""Seated pedaling (the seed's Example II): one crank revolution, its derived outputs and its summary.
+"""Seated pedaling (the seed's Example II): the derived outputs and the ``pedaling`` summary report.
 
 Names it relies on, those of urdf/cyclist.urdf and problems/pedaling.toml: the joints ``crank``, ``pedal_r`` and
 ``pedal_l`` (a pedal's angle to the horizontal is crank + pedal joint angle, toe down > 0), the loop closures
@@ -21,15 +21,6 @@ from iid_pin.base.errors import UserError
 
 PEDALS = ("pedal_r", "pedal_l")
 SIDES = ("right", "left")
-
-
-def one_revolution(ctx, params):
-    """The duration is one crank revolution at the cadence: T · cadence / 60 = 1 (``cadence``: the name of a
-    parameter in rpm)."""
-    name = params["cadence"]
-    if name not in ctx.parameters:
-        raise KeyError(f"no parameter {name!r} (the cadence in rpm); known: {', '.join(ctx.parameters) or '(none)'}")
-    ctx.constraint("one revolution", ctx.T * ctx.parameters[name] / 60.0 - 1.0, ["T cadence / 60 - 1"])
 
 
 def _index(result, joint: str, file) -> int:

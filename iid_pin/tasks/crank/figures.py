@@ -1,7 +1,10 @@
 """Figures of the crank-rotation study: crank angle and normal hand force against time (the seed's two
-quantities), for one result or for several start points overlaid, and the muscle activity of each."""
+quantities), for one result or for several start points overlaid (with measured curves dashed), and the
+muscle activity of each; ``sweep_figures`` writes those of a sweep."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from matplotlib.figure import Figure
 
@@ -10,11 +13,6 @@ from iid_pin.viz import style
 
 QUANTITIES = (("crank_angle", "crank angle", "deg"), ("hand_force_normal", "normal hand force", "N"),
               ("hand_force_tangential", "tangential hand force", "N"))
-
-
-def has_crank(result: Result) -> bool:
-    """Whether the result has the crank report's outputs."""
-    return all(name in result.outputs for name, _, _ in QUANTITIES)
 
 
 def plot_crank(results: dict[str, Result] | Result, references: dict | None = None) -> Figure:
@@ -69,3 +67,21 @@ def plot_activity(results: dict[str, Result]) -> Figure:
         fig.suptitle("Muscle activity (force over strength)")
     return fig
 
+
+def sweep_figures(cases: list, results: dict, folder: Path, references: dict) -> list:
+    """``crank_<criterion>.png`` (crank angle and hand forces, a line per condition, measured curves dashed) and
+    ``activity_<criterion>.png`` (muscle f/N) for each criterion. ``references``: condition -> measured file."""
+    from iid_pin.tasks.crank.sweep import measured_curves
+
+    curves = measured_curves(references)
+    written = []
+    for criterion in dict.fromkeys(c.criterion.name for c in cases):
+        mine = {c.condition.name: results[c.name] for c in cases if c.criterion.name == criterion and c.name in results}
+        if not mine:
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, fig in ((f"crank_{criterion}.png", plot_crank(mine, curves)),
+                          (f"activity_{criterion}.png", plot_activity(mine))):
+            style.save_png(fig, folder / name)
+            written.append(folder / name)
+    return written

@@ -235,3 +235,27 @@ def write_crank_report(rows: list, out_dir: Path, meta: dict, notes: list) -> li
     return [write_text_atomic(out_dir / "validation.csv", crank_csv(rows)),
             write_text_atomic(out_dir / "validation_conditions.csv", crank_csv(rows, per_condition=True)),
             write_text_atomic(out_dir / "validation.md", crank_markdown(rows, meta, notes))]
+
+
+def validate_results(args, results: list, quantities) -> int:
+    """``iid-pin validate`` of pedaling results (``results``: [(source, Result)]) against curves by crank angle,
+    averaged over conditions: prints the table, writes the report; the exit code."""
+    notes = [f"{source}: NOT converged ({r.status}), left out" for source, r in results if not r.converged]
+    predictions = [result_prediction(r, source) for source, r in results if r.converged]
+    if not predictions:
+        raise UserError("no converged pedaling result to validate", file=str(args.result))
+    references = {k: read_crank_reference(v) for k, v in parse_references(args.reference).items()}
+    rows, more = crank_report(predictions, references, quantities)
+    notes += more
+    print(f"validation of {args.result} ({len(predictions)} result(s)) against {', '.join(args.reference)}, "
+          "by crank angle")
+    print(format_crank_table(rows))
+    for n in notes:
+        print(f"  {n}")
+    res = Path(args.result)
+    out = Path(args.output) if args.output else res.with_name(res.stem + "_validation")
+    meta = {"results": str(args.result), "references": ", ".join(args.reference),
+            "command": "iid-pin validate " + " ".join([str(args.result), "--reference", *args.reference])}
+    written = write_crank_report(rows, out, meta, notes)
+    print(f"wrote {len(written)} files to {out}/")
+    return 0

@@ -1,9 +1,12 @@
 """Pedaling figures against the crank angle (0 = the right crank arm up): one result's crank moment, pedal
 angles and pedal forces, and its muscle activity over the revolution; the sweep's comparisons, one panel per p
-with the q curves and max-max (one condition, as the seed's figure), or the conditions at one criterion.
-The curves are the ``pedaling`` report's outputs (iid_pin/tasks/pedaling.py)."""
+with the q curves and max-max (one condition, as the seed's figure), or the conditions at one criterion
+(``sweep_figures`` writes those of a sweep).
+The curves are the ``pedaling`` report's outputs (report.py)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -17,11 +20,7 @@ CRANK_TICKS = (0, 90, 180, 270, 360)
 CRANK_LABEL = style.label("crank angle after the right TDC", "deg")
 Q_CMAP = "viridis"
 MAX_MAX = {"color": "k", "linestyle": "--", "label": "max-max"}
-
-
-def is_pedaling(result: Result) -> bool:
-    """Whether the result has the pedaling outputs (its problem selected the ``pedaling`` report)."""
-    return all(k in result.outputs for k in ("crank_angle", "crank_moment", "pedal_angle"))
+REFERENCE_CRITERION = "p2q2"      # the conditions figure's criterion (the seed's best fit), when it was run
 
 
 def _crank_axis(ax) -> None:
@@ -124,3 +123,28 @@ def plot_conditions(curves: list, title: str) -> Figure:
         axes[0, 0].legend(loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
         axes[0, 0].set_title(title)
     return fig
+
+
+def sweep_figures(cases: list, results: dict, folder: Path, references: dict) -> list:
+    """``<condition>_criteria.png`` for each condition (one panel per p, the q curves and max-max),
+    ``conditions.png`` (the conditions at one criterion)."""
+    written = []
+    conditions = list(dict.fromkeys(c.condition.name for c in cases))
+    for condition in conditions:
+        mine = [c for c in cases if c.condition.name == condition and c.name in results]
+        if not mine or mine[0].condition.kind != "pedaling":
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        c = mine[0].condition
+        title = f"{condition}: {c.cadence:g} rpm, {c.power:g} W" + (f", grade {100 * c.grade:g} %" if c.grade else "")
+        fig = plot_criteria([(k.criterion.p, k.criterion.q, results[k.name]) for k in mine], title)
+        style.save_png(fig, folder / f"{condition}_criteria.png")
+        written.append(folder / f"{condition}_criteria.png")
+    names = [c.criterion.name for c in cases]
+    criterion = REFERENCE_CRITERION if REFERENCE_CRITERION in names else names[0]
+    chosen = [(c.condition.name, results[c.name]) for c in cases if c.criterion.name == criterion and c.name in results]
+    if len(chosen) > 1:
+        label = next(c.criterion.label for c in cases if c.criterion.name == criterion)
+        style.save_png(plot_conditions(chosen, f"Conditions at {label}"), folder / "conditions.png")
+        written.append(folder / "conditions.png")
+    return written
