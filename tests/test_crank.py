@@ -223,32 +223,32 @@ def test_validate_against_a_constructed_reference(solved, tmp_path, capsys):
     assert "Normal hand contact force (N)" in capsys.readouterr().out
 
 
-def test_study_script_runs_start_points_and_the_seed_table(tmp_path):
-    """Two start points on a coarse mesh: one HDF5 each, the summary table, the figures, and the validation
-    table per start point against references in a folder."""
-    import runpy
-
-    study = runpy.run_path(str(ROOT / "scripts" / "crank_rotation_study.py"))
+def test_study_sweep_writes_the_seed_table_per_start_point(tmp_path):
+    """The crank study through `iid-pin sweep --reference-dir`: two start points on a coarse mesh, one HDF5
+    each, the summary, the figures, and the validation table (iid_pin/tasks/crank/sweep.py) of the start
+    point that has a measured file in the folder."""
     refs = tmp_path / "measured"
     refs.mkdir()
     first = solve_problem(load_problem(PROBLEM, intervals=8, overrides=FAST + ['constraint.crank_rotation.start="C"']),
                           warm_start=False)[0]
     _reference(first, refs / "C.csv", scale=1.0)
+    study = tmp_path / "study.toml"
+    study.write_text(f'[study]\nname = "crank_mini"\nproblem = "{PROBLEM}"\n\n[sweep]\nworkers = 0\n'
+                     + "".join(f'\n[conditions.{s}]\nset = ["constraint.crank_rotation.start={s}"]\n' for s in "AC"))
     out = tmp_path / "study"
-    code = study["main"]([str(PROBLEM), "-o", str(out), "--starts", "A", "C", "--intervals", "8", "--set", FAST[0],
-                          "--reference-dir", str(refs), "-q"])
-    assert code == 0
-    for name in ("crank_A.h5", "crank_C.h5", "summary.csv", "summary.md", "crank.png", "activity.png",
-                 "validation.csv", "validation.md"):
+    args = ["sweep", str(study), "-o", str(out), "--intervals", "8", "--set", FAST[0], "-q"]
+    assert main([*args, "--reference-dir", str(refs)]) == 0
+    for name in ("A_base.h5", "C_base.h5", "summary.csv", "summary.md", "figures/crank_base.png",
+                 "figures/activity_base.png", "validation.csv", "validation.md"):
         assert (out / name).is_file(), name
-    c = read_result(out / "crank_C.h5")
-    assert c.outputs["crank_angle"][0] == pytest.approx(180.0)
-    summary = list(csv.DictReader((out / "summary.csv").open()))
-    assert [r["start"] for r in summary] == ["A", "C"]
+    assert read_result(out / "C_base.h5").outputs["crank_angle"][0] == pytest.approx(180.0)
+    assert [r["condition"] for r in csv.DictReader((out / "summary.csv").open())] == ["A", "C"]
     table = list(csv.DictReader((out / "validation.csv").open()))
-    assert [(r["start"], r["quantity"]) for r in table] == [("C", "Crank angle"), ("C", "Normal hand contact force")]
+    assert [(r["condition"], r["quantity"]) for r in table] == [("C", "Crank angle"), ("C", "Normal hand contact force")]
     assert all(float(r["C"]) < 1e-3 for r in table)     # the reference is that very solution
-    assert study["main"]([str(PROBLEM), "-o", str(out), "--starts", "E", "-q"]) == 2
+    assert main([*args, "--reference-dir", str(tmp_path / "nosuch")]) == 2
+    (refs / "C.csv").rename(refs / "E.csv")
+    assert main([*args, "--reference-dir", str(refs)]) == 2          # no file for any condition
 
 
 def test_arm_crank_model_regenerates_and_holds_the_crank():

@@ -123,10 +123,11 @@ def _goals(tables: list, default_mode: str, taken: set) -> list:
     goals = []
     for t in tables:
         term = t.string("term", required=True)
-        goals = registry().goals
-        if term not in goals:
-            raise t.error("term", f"unknown goal {term!r}{suggest(term, goals)}; known: {', '.join(sorted(goals))}")
-        goal = goals[term]
+        registered = registry().goals
+        if term not in registered:
+            raise t.error("term", f"unknown goal {term!r}{suggest(term, registered)}; "
+                                  f"known: {', '.join(sorted(registered))}")
+        goal = registered[term]
         name = t.string("name", term if term not in taken else f"{term}_{len(taken)}")
         if name in taken:
             raise t.error("name", f"goal name {name!r} is used twice")
