@@ -14,8 +14,11 @@ their reports in ``result.reports``):
   (computed after the solve, before the report runs)
 - ``labels``: (summary key, printed label) in print order, for ``iid-pin solve``
 - ``plots``: file stem -> ``Plot`` (``iid-pin plot``)
-- ``validators``: report name -> ``f(args, results) -> exit code``: ``iid-pin validate`` of such results
-  (``results``: [(source, Result)]) when the task compares them its own way
+- ``validation_quantities``: output name -> (row label, unit): per-point outputs ``iid-pin validate``
+  compares under their own name with a reference column of that name
+- ``validators``: report name -> ``f(args, results, quantities) -> exit code``: ``iid-pin validate`` of such
+  results (``results``: [(source, Result)]; ``quantities``: the ``--quantity`` names or None) when the task
+  compares them its own way (a sweep's folder of them too)
 - ``condition_kinds``: kind name -> ``ConditionKind`` (sweep study files)
 - ``sweep_hooks``: report name -> ``SweepHooks`` (figures and validation across a sweep's cases)
 """
@@ -58,9 +61,9 @@ class ConditionKind:
 class SweepHooks:
     """A task's part of ``iid-pin sweep``, over the converged cases whose results carry its report.
 
-    ``figures(cases, results, folder, reference_dir) -> [Path]``; ``validate(cases, results, reference_dir,
-    out_dir) -> ([Path], text)`` writes a validation table against measured files in ``reference_dir``
-    (``results``: case name -> Result)."""
+    ``figures(cases, results, folder, references) -> [Path]``; ``validate(cases, results, references, out_dir)
+    -> ([Path], text)`` writes a validation table (``results``: case name -> Result; ``references``: condition
+    name -> measured file, from ``--reference-dir``, empty without it)."""
 
     figures: Callable | None = None
     validate: Callable | None = None
@@ -75,6 +78,7 @@ class Registry:
     derived_outputs: dict = field(default_factory=dict)
     labels: list = field(default_factory=list)
     plots: dict = field(default_factory=dict)
+    validation_quantities: dict = field(default_factory=dict)
     validators: dict = field(default_factory=dict)
     condition_kinds: dict = field(default_factory=dict)
     sweep_hooks: dict = field(default_factory=dict)

@@ -30,6 +30,7 @@ def test_registry_holds_each_tasks_pieces():
     assert list(r.reports) == ["jump", "pedaling", "crank"]
     assert list(r.derived_outputs) == ["pedaling", "crank"]
     assert set(r.plots) == {"pedaling", "activity_revolution", "crank"}
+    assert {"crank_angle", "hand_force_normal"} <= set(r.validation_quantities)
     assert list(r.validators) == ["pedaling"] and list(r.condition_kinds) == ["pedaling"]
     assert r.sweep_hooks["crank"].validate is not None and r.sweep_hooks["pedaling"].figures is not None
     keys = [k for k, _ in r.labels]

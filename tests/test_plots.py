@@ -114,7 +114,7 @@ def test_plot_all_writes_nontrivial_pngs(result, tmp_path):
     written = plots.plot_all(result, tmp_path / "figs", progress=lines.append)
     names = sorted(p.name for p in written)
     assert names == ["chatter.png", "com.png", "grf.png", "joint_angles.png", "muscles.png", "objective.png"]
-    assert len(lines) == len(plots.FIGURES) and sum("wrote" in line for line in lines) == 6
+    assert len(lines) == len(plots.figures()) and sum("wrote" in line for line in lines) == 6
     assert sum("skipped pedaling.png" in line for line in lines) == 1     # a jump has no crank
     for path in written:
         assert path.stat().st_size > 10_000

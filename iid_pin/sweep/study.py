@@ -1,7 +1,7 @@
 """The study file of a sweep (TOML, read as strictly as problem files): a base problem, the conditions and the
 criteria. A condition is a generic list of problem-file overrides (``set``) or of a kind a task registers
-(``registry().condition_kinds``: the pedaling study's cadence, power and grade); without ``[criteria]`` the one criterion is the base problem's objective. Every
-(condition, criterion) pair is one case: the base problem with ``--set`` overrides, whose effective text (and
+(``registry().condition_kinds``: the pedaling study's cadence, power and grade); without ``[criteria]`` the
+one criterion is the base problem's objective. Every (condition, criterion) pair is one case: the base problem with ``--set`` overrides, whose effective text (and
 so its SHA-256) says exactly what was solved. See docs/problem_format.md, "Sweeps"."""
 
 import hashlib

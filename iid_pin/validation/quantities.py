@@ -8,12 +8,9 @@ Jump quantities (the seed's table):
     com_velocity      COM vertical velocity (m/s)
     grf               vertical ground reaction force / body mass (N/kg)
     grf_impulse       cumulative vertical GRF impulse / body mass from the movement start (N s/kg)
-Crank quantities (the seed's crank-rotation table; outputs of the ``crank`` report, a reference column of the
-same name matches):
-    crank_angle          crank angle, counterclockwise seen from above, 0 = handle forward (deg)
-    crank_rotation       clockwise rotation since the start (deg)
-    hand_force_normal    hand force on the handle along the crank arm, > 0 away from the centre (N)
-    hand_force_tangential  hand force across the crank arm, > 0 turning the crank clockwise (N)
+Task quantities: per-point outputs that a task registers (``registry().validation_quantities``: name ->
+(row label, unit), e.g. the crank task's crank_angle and hand_force_normal, the seed's crank-rotation table),
+compared under their own name; a reference column of the same name matches.
 Joint angles use the model's coordinate names (OpenSim's, e.g. ``knee_angle``) and are compared in degrees;
 a reference column ``<name>``, ``<name>_r`` or ``<name>_l`` matches (right and left are averaged).
 """
@@ -27,15 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from iid_pin.base.errors import UserError
+from iid_pin.registry import registry
 
 JUMP_QUANTITIES = ("com_displacement", "com_velocity", "grf", "grf_impulse")
-# per-point outputs of a result compared under their own name: (row label, unit)
-OUTPUT_QUANTITIES = {
-    "crank_angle": ("Crank angle", "deg"),
-    "crank_rotation": ("Crank rotation", "deg"),
-    "hand_force_normal": ("Normal hand contact force", "N"),
-    "hand_force_tangential": ("Tangential hand contact force", "N"),
-}
+
+
+def output_quantities() -> dict:
+    """Per-point outputs of a result compared under their own name: name -> (row label, unit), as the tasks
+    register them."""
+    return registry().validation_quantities
 
 
 def quantity_label(name: str) -> tuple[str, str]:
@@ -48,8 +45,8 @@ def quantity_label(name: str) -> tuple[str, str]:
     }
     if name in fixed:
         return fixed[name]
-    if name in OUTPUT_QUANTITIES:
-        return OUTPUT_QUANTITIES[name]
+    if name in output_quantities():
+        return output_quantities()[name]
     text = name.replace("_", " ").strip()
     text = text[:1].upper() + text[1:]
     if not text.lower().endswith("angle"):
@@ -165,7 +162,7 @@ def result_trial(result, source: str, mass: float | None = None, displacement_or
             if rotational:
                 series[name] = (time, np.degrees(q[:, j]))
     outputs = getattr(result, "outputs", None) or {}
-    for name in OUTPUT_QUANTITIES:
+    for name in output_quantities():
         if name in outputs and np.asarray(outputs[name]).shape == time.shape:
             series[name] = (time, np.asarray(outputs[name], dtype=float))
     events = {"start": float(time[0]), "takeoff": float(time[-1]), "end": float(time[-1])}
@@ -217,12 +214,12 @@ def kinematic_series(table, exclude: list[str]) -> dict[str, tuple[np.ndarray, n
 
     OpenSim tables follow their inDegrees flag; plain text and C3D columns are taken as degrees.
     """
-    out = {}
+    out, known = {}, output_quantities()
     for name, col in table.columns.items():
         if name in exclude:
             continue
         values = np.asarray(col, dtype=float)
-        angle = name not in OUTPUT_QUANTITIES or OUTPUT_QUANTITIES[name][1] == "deg"
+        angle = name not in known or known[name][1] == "deg"
         if table.in_degrees is False and angle and not is_translational(name):
             values = np.degrees(values)
         out[name] = (table.time, values)

@@ -8,6 +8,10 @@ from iid_pin.tasks.crank.goals import ROTATION_DEG, START_POINTS, crank_rotation
 from iid_pin.tasks.crank.report import LABELS, crank_outputs, crank_report
 
 REPORT = "crank"
+#: outputs compared over time by ``iid-pin validate`` (the seed's crank-rotation table): (row label, unit)
+VALIDATION_QUANTITIES = {"crank_angle": ("Crank angle", "deg"), "crank_rotation": ("Crank rotation", "deg"),
+                         "hand_force_normal": ("Normal hand contact force", "N"),
+                         "hand_force_tangential": ("Tangential hand contact force", "N")}
 
 
 def owns(result) -> bool:
@@ -23,6 +27,8 @@ def register(registry) -> None:
     registry.add("reports", REPORT, crank_report)
     registry.add("derived_outputs", REPORT, crank_outputs)
     registry.labels.extend(LABELS)
+    for name, row in VALIDATION_QUANTITIES.items():
+        registry.add("validation_quantities", name, row)
     registry.add("plots", "crank", Plot(lazy("iid_pin.tasks.crank.figures:plot_crank"), owns))
     registry.add("sweep_hooks", REPORT, SweepHooks(figures=lazy("iid_pin.tasks.crank.figures:sweep_figures"),
                                                    validate=lazy("iid_pin.tasks.crank.sweep:validate")))
