@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 
-
 @dataclass(frozen=True)
 class Plot:
     """A per-result figure: ``function(result) -> Figure``, drawn when ``applies(result)``."""
