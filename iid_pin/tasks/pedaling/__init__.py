@@ -3,6 +3,7 @@ the figures against the crank angle, the validation by crank angle and the caden
 
 from iid_pin.goals import CONSTRAINT_ONLY, Goal
 from iid_pin.registry import Plot, SweepHooks, lazy
+from iid_pin.tasks.pedaling import sweep
 from iid_pin.tasks.pedaling.goals import one_revolution
 from iid_pin.tasks.pedaling.report import LABELS, pedaling_outputs, pedaling_report
 
@@ -17,8 +18,6 @@ def owns(result) -> bool:
 
 def register(registry) -> None:
     """Put the pedaling pieces into ``registry``."""
-    from iid_pin.tasks.pedaling import sweep
-
     registry.add("goals", "one_revolution", Goal(one_revolution, {"cadence": "cadence"}, CONSTRAINT_ONLY))
     registry.add("reports", REPORT, pedaling_report)
     registry.add("derived_outputs", REPORT, pedaling_outputs)
