@@ -15,10 +15,9 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from iid_pin.base.errors import UserError
 from iid_pin.elements import ELEMENTS
 from iid_pin.elements.model_context import ModelContext
-from iid_pin.base.errors import UserError
-from iid_pin.goals import GOALS
 from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model
 from iid_pin.model.loading import load_human
@@ -30,6 +29,7 @@ from iid_pin.problem.layout import VariableLayout, block
 from iid_pin.problem.motions import Motions, Posture, coordinate_motions, joint_limits
 from iid_pin.problem.point import assemble, output_function, output_size, point_function
 from iid_pin.problem.spec import ProblemSpec
+from iid_pin.registry import registry
 from iid_pin.transcription.base import JointBounds, mesh_nodes, state_defects
 from iid_pin.transcription.bspline import bspline
 from iid_pin.transcription.collocation import hermite_simpson, trapezoidal
@@ -186,7 +186,7 @@ def _goal_guesses(goals: list, path) -> dict:
     ends); such joints need no [initial] posture."""
     hints = {}
     for gs in goals:
-        hook = GOALS[gs.term].guess
+        hook = registry().goals[gs.term].guess
         if hook is not None:
             try:
                 hints.update(hook(gs.params))
@@ -334,7 +334,7 @@ def _goal_terms(goals: list, ctx: GoalContext, costs: dict, path) -> tuple[list,
     for gs in goals:
         ctx.key = gs.name
         try:
-            value = GOALS[gs.term].function(ctx, gs.params)
+            value = registry().goals[gs.term].function(ctx, gs.params)
         except KeyError as exc:
             raise UserError(f"{exc.args[0]}", file=path, key=gs.key) from None
         if value is None:
@@ -537,7 +537,7 @@ def _releases_final(goals: list, method: str, elements) -> bool:
     trapezoidal rule keeps the release: its last defect weighs a(T) by h/2 and nothing checks the
     acceleration inside the interval, so the optimizer stretches h until the force states can switch within
     it and buys final speed with a(T) (measured in docs/mesh_convergence.md)."""
-    asked = any(GOALS[gs.term].releases_final_acceleration for gs in goals)
+    asked = any(registry().goals[gs.term].releases_final_acceleration for gs in goals)
     instant = any(getattr(e, "instant_forces", False) for e in elements)
     return asked and (instant or method == "trapezoidal")
 

@@ -6,15 +6,14 @@ from pathlib import Path
 
 from iid_pin.elements import ELEMENTS
 from iid_pin.base.errors import UserError
-from iid_pin.goals import GOALS
 from iid_pin.problem.coordinates import read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
+from iid_pin.registry import registry
 from iid_pin.base.toml_reader import Table, check_number, read_toml, suggest
 from iid_pin.nlp.complex import INITIAL
 from iid_pin.nlp.criteria import CRITERIA
 from iid_pin.nlp.options import SolverOptions, read_solver_options
-from iid_pin.tasks import REPORTS
 from iid_pin.transcription.bspline import TRANSCRIPTIONS
 from iid_pin.transcription.collocation import MIDPOINT_ACCELERATIONS
 
@@ -125,9 +124,11 @@ def _goals(tables: list, default_mode: str, taken: set) -> list:
     goals = []
     for t in tables:
         term = t.string("term", required=True)
-        if term not in GOALS:
-            raise t.error("term", f"unknown goal {term!r}{suggest(term, GOALS)}; known: {', '.join(sorted(GOALS))}")
-        goal = GOALS[term]
+        registered = registry().goals
+        if term not in registered:
+            raise t.error("term", f"unknown goal {term!r}{suggest(term, registered)}; "
+                                  f"known: {', '.join(sorted(registered))}")
+        goal = registered[term]
         name = t.string("name", term if term not in taken else f"{term}_{len(taken)}")
         if name in taken:
             raise t.error("name", f"goal name {name!r} is used twice")
@@ -411,9 +412,10 @@ def _check(path: Path, data: dict, text: str, intervals: int | None, method: str
     description = study.string("description", "")
     reports = study.string_list("reports")
     for report in reports:
-        if report not in REPORTS:
-            raise study.error("reports", f"unknown report {report!r}{suggest(report, REPORTS)}; "
-                                         f"known: {', '.join(sorted(REPORTS))}")
+        known = registry().reports
+        if report not in known:
+            raise study.error("reports", f"unknown report {report!r}{suggest(report, known)}; "
+                                         f"known: {', '.join(sorted(known))}")
     study.finish()
 
     model = root.table("model", required=True)
