@@ -1,8 +1,9 @@
 """The registries the core looks task pieces up in: goals, reports, derived outputs, printed labels, per-result
 figures, ``iid-pin validate`` hooks, sweep condition kinds and the sweep's per-task figures and validation.
 
-``registry()`` fills them once: the generic goals, then every task module that ``iid_pin.tasks`` lists (the
-built-in ones and those of entry-point group ``iid_pin.tasks``), each through its ``register(registry)``.
+``registry()`` fills them once: the generic goals, then every task module named by an entry point of group
+``iid_pin.tasks`` (the built-in ones in this package's pyproject.toml, and those of other installed packages),
+each through its ``register(registry)``.
 The core imports no task: it calls ``registry()`` when it needs one, so importing the core loads none.
 
 What a task registers (keyed by its report name where the piece belongs to the task's results, which name
@@ -28,6 +29,7 @@ from __future__ import annotations
 import functools
 import importlib
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from typing import Callable
 
 
@@ -102,11 +104,23 @@ def lazy(target: str) -> Callable:
     return call
 
 
+ENTRY_POINT_GROUP = "iid_pin.tasks"
+
+
+def task_modules() -> list:
+    """The task modules: every entry point of group ``iid_pin.tasks`` (this package's own in pyproject.toml,
+    then those of other installed packages), in name order."""
+    entries = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)
+    if not entries:
+        raise RuntimeError(f"no task is registered (entry points {ENTRY_POINT_GROUP!r}): install the package "
+                           "with `pip install -e .` so that its tasks are found")
+    return [entry.load() for entry in entries]
+
+
 @functools.cache
 def registry() -> Registry:
     """The registries, filled on first use: generic goals, then each task's ``register``."""
     from iid_pin.goals import GENERIC_GOALS
-    from iid_pin.tasks import task_modules
 
     filled = Registry(goals=dict(GENERIC_GOALS))
     for module in task_modules():

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from iid_pin.registry import registry
-from iid_pin.tasks import BUILTIN
+from iid_pin.registry import task_modules
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ("iid_pin.problem.spec", "iid_pin.problem.build", "iid_pin.elements", "iid_pin.goals", "iid_pin.transcription",
@@ -24,17 +24,17 @@ def test_importing_the_core_loads_no_task_module():
 
 def test_registry_holds_each_tasks_pieces():
     r = registry()
-    assert BUILTIN == ("iid_pin.tasks.jump", "iid_pin.tasks.pedaling", "iid_pin.tasks.crank")
+    assert {m.__name__ for m in task_modules()} >= {"iid_pin.tasks.jump", "iid_pin.tasks.pedaling", "iid_pin.tasks.crank"}
     assert {"jump_height", "takeoff", "takeoff_rotation", "no_countermovement"} <= set(r.goals)   # jump
     assert {"one_revolution", "crank_rotation", "muscle_activity", "metabolic_energy"} <= set(r.goals)
-    assert list(r.reports) == ["jump", "pedaling", "crank"]
-    assert list(r.derived_outputs) == ["pedaling", "crank"]
+    assert set(r.reports) == {"jump", "pedaling", "crank"}
+    assert set(r.derived_outputs) == {"pedaling", "crank"}
     assert set(r.plots) == {"pedaling", "activity_revolution", "crank"}
     assert {"crank_angle", "hand_force_normal"} <= set(r.validation_quantities)
     assert list(r.validators) == ["pedaling"] and list(r.condition_kinds) == ["pedaling"]
     assert r.sweep_hooks["crank"].validate is not None and r.sweep_hooks["pedaling"].figures is not None
     keys = [k for k, _ in r.labels]
-    assert keys[0] == "push_off_time" and "cadence" in keys and "start_angle" in keys
+    assert {"push_off_time", "cadence", "start_angle"} <= set(keys)
     for task in ("jump", "pedaling", "crank"):
         assert r.reports[task].__module__ == f"iid_pin.tasks.{task}.report"
 

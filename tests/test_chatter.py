@@ -1,9 +1,9 @@
-"""Chattering measures of muscle activity (validation/chatter.py)."""
+"""Chattering measures of muscle activity (viz/chatter.py)."""
 
 import numpy as np
 import pytest
 
-from iid_pin.validation.chatter import chatter_table, profile_chatter
+from iid_pin.viz.chatter import chatter_table, profile_chatter
 
 
 def test_smooth_unimodal_profile_has_ratio_one_and_no_alternations():

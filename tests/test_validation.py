@@ -11,12 +11,13 @@ import pytest
 from iid_pin.base.errors import UserError
 from iid_pin.validation.align import (Alignment, aligned_time, common_window, parse_alignment, parse_window,
                                       resample)
-from iid_pin.validation.forceplate import (G, analyse_jump, jump_height_from_flight_time,
+from iid_pin.measured.forceplate import (G, analyse_jump, jump_height_from_flight_time,
                                            jump_height_from_velocity)
 from iid_pin.validation.metrics import MetricError, compare, geers, nrmse, r2
 from iid_pin.validation.quantities import Trial, kinematic_series
-from iid_pin.validation.readers import named_references, read_opensim_table, read_table, read_text_table
-from iid_pin.validation.references import ReferenceOptions, load_reference, reference_body_mass
+from iid_pin.measured.readers import named_references, read_opensim_table, read_table, read_text_table
+from iid_pin.measured.forceplate import reference_body_mass
+from iid_pin.validation.references import ReferenceOptions, load_reference
 from iid_pin.validation.report import build_report, compare_quantity
 
 SJ = "gidiel-machado/single-sj"

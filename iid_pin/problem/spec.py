@@ -11,6 +11,7 @@ from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
 from iid_pin.registry import registry
 from iid_pin.base.toml_reader import Table, check_number, read_toml, suggest
+from iid_pin.measured.forceplate import reference_body_mass
 from iid_pin.nlp.complex import INITIAL
 from iid_pin.nlp.criteria import CRITERIA
 from iid_pin.nlp.options import SolverOptions, read_solver_options
@@ -379,8 +380,6 @@ def _subject(root: Table, path: Path) -> dict:
     if weigh_on is not None:
         if "mass" in subject:
             raise subject_t.error("mass_from_reference", "give either mass or mass_from_reference, not both")
-        from iid_pin.validation.references import reference_body_mass   # only problems that weigh on a file
-
         reference = weigh_on if "/" in weigh_on and not (path.parent / weigh_on).exists() \
             else str(path.parent / weigh_on)
         subject["mass"] = reference_body_mass(reference)

@@ -26,6 +26,7 @@ import math
 import os
 import queue
 import random
+import runpy
 import shutil
 import subprocess
 import sys
@@ -230,16 +231,29 @@ def plan_file(source: Path, per_file: int, seed: int) -> tuple[dict, list[Mutati
 
 
 # --- running one mutant (in a worker process) ---
+def _run_cli(argv: list) -> int:
+    """``iid-pin ARGV`` in this process, as ``python -m iid_pin.cli`` runs it (the CLI is the top floor: the
+    fuzzer drives it as a user does, without importing it)."""
+    saved = sys.argv
+    sys.argv = ["iid-pin", *argv]
+    try:
+        runpy.run_module("iid_pin.cli", run_name="__main__", alter_sys=False)
+    except SystemExit as done:
+        return done.code if isinstance(done.code, int) else (0 if done.code is None else 1)
+    finally:
+        sys.argv = saved
+    return 0
+
+
 def _run_in_process(mode: str, path: Path, kind: str, key: str) -> int:
     """Run one mutant as the CLI would (its error handling: a UserError is one line on stderr, exit 2)."""
-    from iid_pin import cli
     from iid_pin.base.errors import UserError
 
     if mode == "solve" and kind == "problem":
         argv = ["solve", str(path), "--intervals", "4", "--no-compile", "-q", "-o", str(path.with_suffix(".h5"))]
         if not key.startswith("solver"):     # the cap would hide a mutation of [solver]
             argv += ["--set", "solver.max_iter=3"]
-        return cli.main(argv)
+        return _run_cli(argv)
     try:
         if kind == "study":
             from iid_pin.sweep.study import make_cases, read_study

@@ -16,7 +16,7 @@ from iid_pin.base.errors import UserError
 from iid_pin.registry import registry
 from iid_pin.validation.align import ALIGN_CHOICES, parse_alignment, parse_window
 from iid_pin.validation.quantities import result_trial
-from iid_pin.validation.readers import load_result, named_references
+from iid_pin.measured.readers import load_result, named_references
 from iid_pin.validation.references import ReferenceOptions, load_reference
 from iid_pin.validation.report import build_report, format_table, write_csv, write_curves, write_markdown
 

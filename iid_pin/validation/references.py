@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from iid_pin.base.errors import UserError
-from iid_pin.validation.forceplate import analyse_table, vertical_force
+from iid_pin.measured.forceplate import analyse_table, vertical_force
 from iid_pin.validation.quantities import Trial, forceplate_trial, kinematic_series, result_trial
-from iid_pin.validation.readers import load_result, read_table, resolve_reference
+from iid_pin.measured.readers import load_result, read_table, resolve_reference
 
 
 @dataclass(frozen=True)
@@ -58,14 +58,3 @@ def load_reference(spec: str, options: ReferenceOptions | None = None) -> Trial:
     for name, value in series.items():
         trial.series.setdefault(name, value)
     return trial
-
-
-def reference_body_mass(spec: str, options: ReferenceOptions | None = None) -> float:
-    """Body mass (kg) of the subject of a force-plate reference (file or bundled name): W / g.
-
-    For a problem file whose subject mass should follow the reference's body weight.
-    """
-    trial = load_reference(spec, options)
-    if trial.mass is None:
-        raise UserError("has no vertical force to weigh the subject", file=str(spec), key="force")
-    return float(trial.mass)

@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from iid_pin.registry import registry
 from iid_pin.result import Result
-from iid_pin.validation.chatter import result_chatter
+from iid_pin.viz.chatter import result_chatter
 from iid_pin.viz import style
 from iid_pin.viz.heatmap import muscle_heat_map
 
@@ -147,7 +147,7 @@ def plot_objective_terms(result: Result) -> Figure:
 
 def plot_chatter(result: Result) -> Figure:
     """Bars of each muscle's chattering ratio TV(f/N) / TV_smooth (1 = one smooth rise and fall), with the
-    number of point-to-point alternations written beside each bar (see validation/chatter.py)."""
+    number of point-to-point alternations written beside each bar (see viz/chatter.py)."""
     chatters = result_chatter(result)
     with style.context():
         fig, axes = style.new_figure(1, 1, height=max(2.4, 1.2 + 0.28 * len(chatters)), sharex=False)

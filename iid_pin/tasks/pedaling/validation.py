@@ -19,7 +19,7 @@ import numpy as np
 
 from iid_pin.base.errors import UserError
 from iid_pin.validation.metrics import MetricError, compare
-from iid_pin.validation.readers import read_text_table
+from iid_pin.measured.readers import read_text_table
 from iid_pin.base.atomic import write_text_atomic
 from iid_pin.validation.report import METRIC_COLUMNS
 

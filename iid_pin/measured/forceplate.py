@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from iid_pin.base.errors import UserError
+from iid_pin.measured.readers import read_table, resolve_reference
 
 G = 9.81
 
@@ -260,3 +261,16 @@ def analyse_table(table, jump: str = "sj", threshold: float = 20.0, columns: lis
     analysis.time = np.array(table.time, dtype=float)
     return analysis
 
+
+
+def reference_body_mass(reference: str) -> float:
+    """Body mass (kg) of the subject of a force-plate reference (a table file or a bundled name): the body
+    weight over the quiet period, divided by g. For a problem file whose subject mass follows a reference."""
+    path, named = resolve_reference(reference)
+    table = read_table(path, rate=named.rate if named is not None else None)
+    table.path = str(reference) if named is not None else str(path)
+    try:
+        _, used = vertical_force(table)
+    except UserError:
+        raise UserError("has no vertical force to weigh the subject", file=table.path, key="force") from None
+    return float(analyse_table(table, named.jump if named is not None else "sj", columns=used).mass)
