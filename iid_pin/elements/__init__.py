@@ -5,6 +5,7 @@ from iid_pin.elements.external_load import ExternalLoad
 from iid_pin.elements.foot_contact import FootContact
 from iid_pin.elements.loop_closure import LoopClosure
 from iid_pin.elements.muscles import Muscles
+from iid_pin.elements.passive_joint import PassiveJoint
 from iid_pin.elements.point_contact import PointContact
 from iid_pin.elements.reserve import Reserve
 
@@ -17,4 +18,5 @@ ELEMENTS = {
     "point_contact": PointContact,
     "external_load": ExternalLoad,
     "coordinate_coupler": CoordinateCoupler,
+    "passive_joint": PassiveJoint,
 }
