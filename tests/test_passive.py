@@ -16,7 +16,7 @@ from iid_pin.elements.base import PointInputs
 from iid_pin.elements.model_context import ModelContext
 from iid_pin.elements.passive_joint import PUBLISHED
 from iid_pin.model.loading import load_human
-from iid_pin.model.muscles import fiber_state
+from iid_pin.model.muscles import fiber_state, path_length
 from iid_pin.model.symbolic import SymbolicDynamics
 from iid_pin.problem.point import assemble
 
@@ -187,8 +187,9 @@ def test_bound_form_limits_the_active_part(svj_human, tmp_path):
     names = list(human.pin_model.names)[1:]
     q[names.index("knee_angle")], q[names.index("hip_flexion")] = -1.8, 1.6      # deep squat: vasti, glutes stretched
     passive = np.zeros(len(element.muscles))
-    poses = lambda link: sym.frame_pose(ca.DM(q), link)                              # noqa: E731
-    from iid_pin.model.muscles import path_length
+    def poses(link):
+        return sym.frame_pose(ca.DM(q), link)
+
     for i, m in enumerate(element.muscles):
         passive[i] = float(element.rigid_force(i, float(path_length(m, poses)), 0.0, 0.0))
     assert passive.max() > 100.0
@@ -199,7 +200,8 @@ def test_bound_form_limits_the_active_part(svj_human, tmp_path):
     np.testing.assert_allclose(activation, 0.0, atol=1e-9)
     assert np.all(strength_row < 0.0)        # the active part may still grow to N
     # full activation: f = N + P makes the strength row tight
-    full = (strength - 0.0) / element.max_force
-    strength_row, _, activation, _ = (np.array(x).ravel() for x in f(np.concatenate([q, np.zeros(2 * nv), full, [0.0]])))
+    full = strength / element.max_force
+    z = np.concatenate([q, np.zeros(2 * nv), full, [0.0]])
+    strength_row, _, activation, _ = (np.array(x).ravel() for x in f(z))
     np.testing.assert_allclose(strength_row, 0.0, atol=1e-12)
     np.testing.assert_allclose(activation, 1.0, rtol=1e-9)

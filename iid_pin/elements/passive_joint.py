@@ -92,13 +92,12 @@ class PassiveJoint:
         settings["joints"] = {}
         for joint in raw:
             t = sub.table(joint)
-            settings["joints"][joint] = {"k": _numbers(t, "k", 4), "theta": _numbers(t, "theta", 2),
-                                         "damping": t.number("damping", None, low=0.0),
-                                         "scale": t.number("scale", None, low=0.0)}
-            if settings["joints"][joint]["theta"] and not (settings["joints"][joint]["theta"][0]
-                                                           < settings["joints"][joint]["theta"][1]):
+            own = {"k": _numbers(t, "k", 4), "theta": _numbers(t, "theta", 2),
+                   "damping": t.number("damping", None, low=0.0), "scale": t.number("scale", None, low=0.0)}
+            if own["theta"] and not own["theta"][0] < own["theta"][1]:
                 raise t.error("theta", "must be [lower, upper] with lower < upper (rad)")
             t.finish()
+            settings["joints"][joint] = own
         sub.finish()
         return settings
 

@@ -104,7 +104,8 @@ def pedaling_rows(result) -> dict:
             "min (heel-down < 0) (deg)": float(np.min(pedal)),
             "fore-aft force over top (N)": float(np.mean(fore_aft[top])),
             "fore-aft force over bottom (N)": float(np.mean(fore_aft[bottom])),
-            "effective fraction downstroke": float(np.sum(tangential[down]) / np.sum(np.hypot(normal, tangential)[down]))}
+            "effective fraction downstroke":
+                float(np.sum(tangential[down]) / np.sum(np.hypot(normal, tangential)[down]))}
 
 
 def crank_rows(result) -> dict:
