@@ -123,8 +123,8 @@ def test_problem_builds_with_passive_joints():
         "forces.passive.joints={ ankle_angle = { scale = 2.0 }, knee_angle = { scale = 2.0 }, "
         "hip_flexion = { scale = 2.0 }, lumbar_extension = {} }"])
     built = build_problem(spec)
-    assert built.output_meta["passive_moment"].unit == "N m"
-    out = built.extract.call({"x": built.x0})
+    assert built.readback.output_meta["passive_moment"].unit == "N m"
+    out = built.readback.extract.call({"x": built.x0})
     moment = np.array(out["passive_moment"])
     q = np.array(out["q"])
     knee = built.joint_names.index("knee_angle")
