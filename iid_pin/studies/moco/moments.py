@@ -14,7 +14,7 @@ import numpy as np
 from iid_pin.base.errors import UserError
 from iid_pin.io.sto import read_sto
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def opensim_muscles(osim_path, states: list, timeout: float = 600.0) -> dict:
