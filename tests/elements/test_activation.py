@@ -46,6 +46,7 @@ def pair(tmp_path_factory):
     return free, limited
 
 
+@pytest.mark.slow
 def test_activation_rates_stay_within_first_order_dynamics(pair):
     _, result = pair
     assert result.converged, result.status
@@ -54,6 +55,7 @@ def test_activation_rates_stay_within_first_order_dynamics(pair):
     assert np.all(rate >= -mean / T_DEACT - 1e-4)
 
 
+@pytest.mark.slow
 def test_without_it_forces_switch_faster_than_muscles_can(pair):
     free, limited = pair
     rate, mean = _rates(free)

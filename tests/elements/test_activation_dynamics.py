@@ -104,6 +104,7 @@ def jumps_both_forms(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_eliminated_excitations_reach_the_same_optimum(jumps_both_forms):
     (variable, built_v), (eliminated, built_e) = jumps_both_forms["variable"], jumps_both_forms["eliminated"]
     assert variable.converged and eliminated.converged
@@ -117,6 +118,7 @@ def test_eliminated_excitations_reach_the_same_optimum(jumps_both_forms):
     np.testing.assert_allclose(eliminated.q, variable.q, atol=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["variable", "eliminated"])
 def test_solved_jump_obeys_the_activation_dynamics(jumps_both_forms, form):
     result, _ = jumps_both_forms[form]
@@ -135,6 +137,7 @@ def test_solved_jump_obeys_the_activation_dynamics(jumps_both_forms, form):
     np.testing.assert_allclose(result.v[-1] - result.v[-2], h * result.a[-2], atol=1e-7)
 
 
+@pytest.mark.slow
 def test_hermite_simpson_takeoff_with_continuous_forces_is_not_an_instant(tmp_path):
     """With activation dynamics the forces are continuous: the last Hermite–Simpson interval integrates
     a(T) itself (Simpson's rule over node, midpoint, node) and the floor lets go at T with the real dynamics."""
@@ -218,6 +221,7 @@ def test_compliant_equilibrium_matches_opensim(strain):
                                    atol=1e-12)
 
 
+@pytest.mark.slow
 def test_compliant_tendons_in_a_solved_jump(tmp_path):
     """With compliant soleus, gastrocnemius and vasti the fibre plus tendon span the path, the tendon carries
     the muscle force, and the fibres shorten slower than the musculotendon units at push-off."""
@@ -281,6 +285,7 @@ def test_auto_midpoint_accelerations_follow_the_force_model(activation, scheme, 
     assert a.shape[1] == {"free": 2 * 4 + 1, "linear": 4 + 1}[scheme]
 
 
+@pytest.mark.slow
 def test_the_midpoint_scheme_as_solved_is_in_the_result_file(tmp_path, capsys):
     """What "auto" chose is written to /solver/midpoint_acceleration and printed."""
     from iid_pin.io.hdf5 import read_result

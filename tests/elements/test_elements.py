@@ -465,6 +465,7 @@ compile = false
 """
 
 
+@pytest.mark.slow
 def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(tmp_path):
     """Reserve torques at shoulder and elbow hold a damped crank handle; at every node Pinocchio's
     constraint dynamics, fed the solved torques, gives the solved accelerations and hand force."""
@@ -494,6 +495,7 @@ def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(t
     assert worst_a < 1e-4 and worst_f < 1e-4, (worst_a, worst_f)
 
 
+@pytest.mark.slow
 def test_closed_chain_rest_to_rest_on_its_independent_coordinate(tmp_path):
     """static_start and final_rest on the crank alone (the loop holds the arm): the NLP is well posed, and
     the whole chain starts and ends at rest."""
@@ -526,6 +528,7 @@ SLIDER = """<?xml version="1.0"?>
 """
 
 
+@pytest.mark.slow
 def test_block_pushed_along_the_floor_by_a_point_contact_solve(tmp_path):
     """A block on the floor pushed by a reserve along x, friction at its limit: the floor carries m g and
     the written result has the contact's force and its point of application as centre of pressure."""

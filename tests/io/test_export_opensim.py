@@ -99,6 +99,7 @@ def _ours(result):
 
 
 # ------------------------------------------------------------------ without OpenSim
+@pytest.mark.slow
 def test_states_file_holds_our_coordinates_in_radians_and_activations(svj):
     result, files, done = svj
     table = read_sto(files["states"])
@@ -120,6 +121,7 @@ def test_states_file_holds_our_coordinates_in_radians_and_activations(svj):
     assert any("ercspn, intobl, extobl" in n for n in done.notes)
 
 
+@pytest.mark.slow
 def test_root_coordinates_follow_the_pelvis(svj):
     """pelvis_tx/ty = our pelvis origin (x, z); pelvis_tilt: the pelvis is upright at q = 0 and turns by
     root_pitch + ankle + knee + hip about our +y (every joint below it turns about +y), i.e. OpenSim's -z."""
@@ -139,6 +141,7 @@ def test_root_coordinates_follow_the_pelvis(svj):
         assert table.column("/jointset/groundPelvis/pelvis_tilt/value")[k] == pytest.approx(tilt, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_controls_are_activations_and_the_trunk_torque(svj):
     result, files, _ = svj
     table = read_sto(files["controls"])
@@ -151,6 +154,7 @@ def test_controls_are_activations_and_the_trunk_torque(svj):
     assert table.labels[-1] == "/lumbarAct" and len(table.labels) == 19
 
 
+@pytest.mark.slow
 def test_dynamics_exports_excitations_and_tendon_states(svj_dynamics):
     result, files, _ = svj_dynamics
     states, controls = read_sto(files["states"]), read_sto(files["controls"])
@@ -165,6 +169,7 @@ def test_dynamics_exports_excitations_and_tendon_states(svj_dynamics):
         "/soleus_r/normalized_tendon_force", "/soleus_l/normalized_tendon_force"]
 
 
+@pytest.mark.slow
 def test_tendon_state_follows_the_opensim_muscle_class(svj_dynamics, tmp_path):
     """A map naming Millard2012EquilibriumMuscle for vasti: its tendon state is the fibre length (m), ours;
     an unknown class: no column, a note."""
@@ -184,6 +189,7 @@ def test_tendon_state_follows_the_opensim_muscle_class(svj_dynamics, tmp_path):
     assert any("/soleus_r (Hill1938Muscle)" in n for n in done.notes)
 
 
+@pytest.mark.slow
 def test_loads_add_up_to_our_contact_wrench(svj):
     """Half the force on each calcn at the centre of pressure under that foot; together our force and
     moment (about the contact frame origin) in OpenSim's ground axes. The .xml names the .mot."""
@@ -210,6 +216,7 @@ def test_loads_add_up_to_our_contact_wrench(svj):
     assert forces[0].findtext("torque_identifier") == "foot_calcn_r_torque_"
 
 
+@pytest.mark.slow
 def test_svja_arms_have_no_opensim_coordinates(svja):
     result, files, done = svja
     table = read_sto(files["states"])
@@ -218,6 +225,7 @@ def test_svja_arms_have_no_opensim_coordinates(svja):
     assert len(table.labels) == 38
 
 
+@pytest.mark.slow
 def test_scaled_subject_scales_the_root_translations(svj, tmp_path):
     """A result solved for a scaled subject: lengths (pelvis_tx, ty) in the scaled model's units, the factor
     in the header and a note that the OpenSim model needs the same scaling."""
@@ -235,6 +243,7 @@ def test_scaled_subject_scales_the_root_translations(svj, tmp_path):
                                    factor * plain.column(f"/jointset/groundPelvis/{label}"), rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_moved_joint_origin_moves_the_exported_root(svj, tmp_path):
     """A result whose problem moved an environment joint ([model] joint_origins) exports the motion on the
     moved model. svj's root_x carries only the massless root_x_link: marked environment, its origin moved by
@@ -271,6 +280,7 @@ def test_missing_and_foreign_files_exit_2(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_dir_that_is_a_file_exit_2(svj, tmp_path, capsys):
     result, files, _ = svj
     target = tmp_path / "taken"
@@ -279,6 +289,7 @@ def test_dir_that_is_a_file_exit_2(svj, tmp_path, capsys):
     assert "is a file" in _err(capsys) and target.read_text() == "x"
 
 
+@pytest.mark.slow
 def test_model_without_opensim_map_exit_2(svj, tmp_path, capsys):
     result, files, _ = svj
     urdf = tmp_path / "plain.urdf"
@@ -289,6 +300,7 @@ def test_model_without_opensim_map_exit_2(svj, tmp_path, capsys):
     assert "no <opensim> map" in _err(capsys) and not out.exists()
 
 
+@pytest.mark.slow
 def test_a_failed_write_leaves_nothing(svj, tmp_path, monkeypatch, capsys):
     """The files are renamed into place only once all are written: a failure on the third leaves none."""
     result, files, _ = svj
@@ -312,6 +324,7 @@ def test_a_failed_write_leaves_nothing(svj, tmp_path, monkeypatch, capsys):
     assert "cannot write" in _err(capsys)
 
 
+@pytest.mark.slow
 def test_old_result_names_a_changed_model(svj, tmp_path, capsys):
     """A result whose URDF changed since the solve (sha256 differs): exit 2 with a hint, or --model."""
     result, _, _ = svj
@@ -454,6 +467,7 @@ def _check_with_opensim(result, files, compliant=(), whole_body=True):
     return worst
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_OPENSIM, reason="opensim is not installed")
 def test_opensim_reads_the_jump_and_puts_the_bodies_where_we_do(svj):
     result, files, _ = svj
@@ -466,6 +480,7 @@ def test_opensim_reads_the_jump_and_puts_the_bodies_where_we_do(svj):
     assert worst["pelvis_residual"] < 1e-6 * body_weight and worst["torque"] < 1e-6 * body_weight
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_OPENSIM, reason="opensim is not installed")
 def test_opensim_reads_excitations_and_tendon_states(svj_dynamics):
     result, files, _ = svj_dynamics
@@ -473,6 +488,7 @@ def test_opensim_reads_excitations_and_tendon_states(svj_dynamics):
     assert worst["body"] < 1e-9 and worst["com"] < 1e-9 and worst["load"] < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_OPENSIM, reason="opensim is not installed")
 def test_opensim_places_the_svja_legs_and_trunk(svja):
     """SVJA on 2D_gait (no arms there): the bodies and joint centres still match ours."""

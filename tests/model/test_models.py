@@ -70,6 +70,7 @@ def test_urdfs_regenerate_identically(tmp_path):
         assert text == (URDF / f"{name}.urdf").read_text(), f"{name}.urdf differs from a fresh build: rerun scripts/build_models.py"
 
 
+@pytest.mark.slow
 def test_build_script_writes_every_model(tmp_path):
     import runpy
     import sys

@@ -257,6 +257,7 @@ def test_bundled_knee_urdfs_are_fresh_imports(urdf, bodies):
             assert a == b
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("problem", ["squat_to_stand_knee.toml", "squat_to_stand_knee_patella.toml"])
 def test_squat_to_stand_on_the_moving_knee_solves(problem):
     """N = 10: converges with every coupled joint on its f at every point and the coupler's force carrying

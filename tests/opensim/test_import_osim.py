@@ -295,6 +295,7 @@ def test_link_poses_follow_the_osim_kinematics(imported):
                     (name, body, moved)
 
 
+@pytest.mark.slow
 def test_osim_kinematics_match_opensim(imported, tmp_path):
     """iid_pin's numpy kinematics of the .osim against OpenSim's body poses (the conventions everything rests on)."""
     _need_opensim()
@@ -427,6 +428,7 @@ def test_spline_translation_of_one_of_two_rotations_kept_as_a_coupled_joint(tmp_
 # ------------------------------------------------------------------------------------------------
 # muscles
 # ------------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_muscle_parameters_equal_opensim(imported):
     _need_opensim()
     from iid_pin.model.loading import load_human
@@ -608,6 +610,7 @@ def _cli(argv, capsys):
     return code, captured.out, captured.err
 
 
+@pytest.mark.slow
 def test_command_writes_the_urdf_and_reports(tmp_path, capsys):
     target = tmp_path / "deep" / "squat.urdf"
     code, out, err = _cli(["import-osim", str(_osim("squatToStand_3dof9musc.osim")), "-o", str(target)], capsys)
@@ -672,6 +675,7 @@ compile = false
 """
 
 
+@pytest.mark.slow
 def test_imported_model_solves_and_exports_to_its_osim(tmp_path, capsys):
     """The bundled import in a small problem (6 intervals, holding a squat for 1 s), then `iid-pin export`: the
     states name squatToStand's coordinates (the patella's as -knee_angle_r) and MocoTrajectory reads them."""

@@ -145,11 +145,13 @@ def arm_comparison():
                     ARM_POSTURES, lambda name: name)
 
 
+@pytest.mark.slow
 def test_all_nine_leg_muscles_compared(comparison):
     assert sorted(comparison) == sorted(["hamstrings", "bifemsh", "glut_max", "iliopsoas", "rect_fem", "vasti",
                                          "gastroc", "soleus", "tib_ant"])
 
 
+@pytest.mark.slow
 def test_fixed_path_muscles_match_exactly(comparison):
     import numpy as np
 
@@ -158,6 +160,7 @@ def test_fixed_path_muscles_match_exactly(comparison):
         np.testing.assert_allclose(a, b, atol=1e-6, err_msg=name)
 
 
+@pytest.mark.slow
 def test_lengths_and_moment_arms_within_tolerance(comparison):
     _within_tolerance(comparison, COORDS, 0.01)
 
@@ -169,12 +172,14 @@ def crank_arm_comparison():
                     ("shoulder", "elbow"), ARM_POSTURES, lambda name: name)
 
 
+@pytest.mark.slow
 def test_crank_arm_muscles_match_arm26(crank_arm_comparison):
     """arm26's shoulder elevation is the crank arm's horizontal flexion, its elbow flexion the elbow's."""
     assert sorted(crank_arm_comparison) == sorted(["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"])
     _within_tolerance(crank_arm_comparison, ("shoulder", "elbow"), 0.015)
 
 
+@pytest.mark.slow
 def test_arm_muscles_match_arm26(arm_comparison):
     assert sorted(arm_comparison) == sorted(["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"])
     _within_tolerance(arm_comparison, ARM_COORDS, 0.015)

@@ -86,6 +86,7 @@ def test_fourier_pendulum_effort_matches_closed_form(tmp_path, frequency):
     np.testing.assert_allclose(result.v[-1], result.v[0], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_periodic_collocated_pendulum_swings_freely_at_resonance(tmp_path):
     """Collocated, periodic, released from 0.05 rad at rest over its own period: no torque is needed."""
     period = 1.0 / F_NATURAL
@@ -100,6 +101,7 @@ def test_periodic_collocated_pendulum_swings_freely_at_resonance(tmp_path):
     assert result.q[half, 0] == pytest.approx(-0.05, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_periodic_offset_and_prescribed_motion(tmp_path):
     """A prescribed swing needs exactly its inverse-dynamics torque; a periodic offset is met."""
     coordinates = '[coordinates.swing]\nparameterization = "prescribed"\nexpression = "amp*sin(2*pi*t)"\n'
@@ -115,6 +117,7 @@ def test_periodic_offset_and_prescribed_motion(tmp_path):
     assert shifted.converged and shifted.q[-1, 0] - shifted.q[0, 0] == pytest.approx(0.02, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_driven_combination_follows_its_motion(tmp_path):
     """A table that is not a joint drives a combination of joints (here 2 x swing): exactly at the mesh
     nodes; Hermite–Simpson midpoints follow their nodes (to the interpolation error)."""
@@ -155,6 +158,7 @@ def test_bad_coordinates_exit_2_naming_the_key(tmp_path, capsys, coordinates, ke
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("coordinates", ['[coordinates.swing]\nparameterization = "bspline"\ncontrol_points = 14\n',
                                          '[coordinates.swing]\n'])
 def test_half_swing_at_rest_needs_no_torque_whatever_the_parameterization(tmp_path, coordinates):

@@ -69,6 +69,7 @@ def test_parameter_resolve_equals_fresh_build(tmp_path):
         prepared.solve(parameters={"lumbar": 1.0})
 
 
+@pytest.mark.slow
 def test_free_parameter_is_optimized_within_its_bounds(tmp_path):
     extra = LUMBAR_LOAD.format(value=0.0).replace("value = 0.0", "free = true\nlower = -20.0\nupper = 20.0")
     result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
@@ -77,6 +78,7 @@ def test_free_parameter_is_optimized_within_its_bounds(tmp_path):
     assert result.parameters["lumbar_moment"] == pytest.approx(20.0, abs=1e-5)
 
 
+@pytest.mark.slow
 def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
     """min max_t max_i f_i/N_i with an epigraph variable: the value equals the peak of the exported
     activations, and is below the peak of the jump that does not minimize it."""
@@ -90,6 +92,7 @@ def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
     assert result.objective_terms["peak_activity"] == pytest.approx(0.05 * s, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_value_goal_as_a_constraint_and_switched_off(tmp_path):
     extra = '\n[[constraint]]\nterm = "duration"\nname = "short_push"\nupper = 0.30\n'
     result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
@@ -205,6 +208,7 @@ compile = false
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("term", ["max_max", "muscle_effort"])
 def test_min_max_of_a_held_arm_is_known(tmp_path, term):
     """Two muscles hold a horizontal arm against gravity: min over forces of max_i f_i/N_i subject to

@@ -61,6 +61,7 @@ def _write(tmp_path, text: str):
     return path
 
 
+@pytest.mark.slow
 def test_dependent_arm_closes_the_loop_at_every_point_and_matches_constraint_dynamics(tmp_path):
     """The crank turns at a given speed, the arm follows it (dependent shoulder and elbow): the hand stays on
     the handle to solver precision at every point, midpoints included (no drift), and at every point
@@ -111,6 +112,7 @@ def test_dependent_coordinates_must_match_the_held_components(tmp_path, capsys, 
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_combination_solved_for_one_joint_holds_at_every_point(tmp_path):
     """The hand's angle to the world (shoulder + elbow) follows a Fourier series exactly, midpoints included,
     through the elbow (solve_for), while the shoulder is collocated."""

@@ -163,6 +163,7 @@ def test_cli_bad_set_exits_2_one_line_nothing_written(tmp_path, capsys):
     assert not out.exists() and not out.parent.exists()
 
 
+@pytest.mark.slow
 def test_cli_passes_overrides_to_the_solve(monkeypatch, capsys, tmp_path):
     import iid_pin.solve.driver as solve
 

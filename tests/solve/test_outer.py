@@ -112,6 +112,7 @@ def _single_nlp(tmp_path, inner: str):
     return result
 
 
+@pytest.mark.slow
 def test_outer_max_max_on_dask_equals_the_epigraph_nlp(tmp_path, capsys):
     """Outer max_t max_i f_i/N_i over the effort-sharing solutions (starting vertices on two Dask workers)
     equals the single NLP with the max-max epigraph: the elbow assist sets the optimum (the shoulder
@@ -144,6 +145,7 @@ def test_outer_max_max_on_dask_equals_the_epigraph_nlp(tmp_path, capsys):
     np.testing.assert_allclose(here.outer.points, h.points, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_outer_smooth_criterion_equals_the_free_parameter_nlp(tmp_path):
     """With the inner objective as criterion (the seed's p = q = 2 activity), the outer Complex and the NLP
     that optimizes the assists itself find the same design and value."""
@@ -167,6 +169,7 @@ def test_warm_start_comes_from_the_nearest_design():
     assert evaluator.warm_start(np.array([0.0, 0.5])) == "near in b"
 
 
+@pytest.mark.slow
 def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     calls = []
     spreads = complex_method.spreads
@@ -271,6 +274,7 @@ def test_initial_keys_reach_the_method(tmp_path, monkeypatch):
     assert (default.initial, default.initial_draws, default.initial_scatter) == ("box", None, 1.0)
 
 
+@pytest.mark.slow
 def test_feasible_random_start_through_the_outer_loop(tmp_path):
     """initial = "feasible_random" on the arm: the first evaluations are the file's values, then the seed's
     uniform draws in the bounds, as drawn, until the k = 4 starting vertices are feasible designs (failed

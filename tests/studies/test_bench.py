@@ -20,6 +20,7 @@ from tests.paths import ROOT
 SVJ = str(ROOT / "problems" / "svj.toml")
 
 
+@pytest.mark.slow
 def test_bench_rows_per_size_with_overrides():
     lines = []
     rows = run_benchmark([SVJ], [4, 6], ["trapezoidal"], out=lines.append,
@@ -37,6 +38,7 @@ def test_bench_bad_override_exits_2(capsys):
     assert "did you mean 'activation'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_mesh_convergence_changes_are_against_the_previous_mesh():
     lines = []
     rows = mesh_convergence([SVJ], 4, ["trapezoidal"], factors=(1, 2), overrides=["forces.muscles.activation=bound"],
@@ -47,6 +49,7 @@ def test_mesh_convergence_changes_are_against_the_previous_mesh():
     assert -90 < rows[1]["knee_takeoff_deg"] < 0
 
 
+@pytest.mark.slow
 def test_fine_solve_row_counts_the_fine_mesh_alone():
     """solve_problem reports coarse + fine iterations; fine_solve_row the fine IPOPT run only, same optimum."""
     from iid_pin.studies.bench import fine_solve_row
@@ -106,6 +109,7 @@ def test_script_bad_input_exits_2_before_any_solve(capsys, no_solve, name, args,
     assert captured.out == ""
 
 
+@pytest.mark.slow
 def test_script_wrong_key_in_a_later_problem_file_stops_before_the_first_solve(tmp_path, capsys, no_solve):
     """The second problem file's typo is found before the (valid) first one is solved."""
     bad = tmp_path / "typo.toml"

@@ -22,6 +22,7 @@ SMALL = ['solver.outer.parameters=["M_DPtop", "alpha_M"]', "solver.outer.budget=
          "parameters.alpha_M.upper=-1.9", "solver.max_iter=200"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pedaling_complex.toml", "pedaling_complex_max_max.toml"])
 def test_complex_agrees_with_the_single_nlp(name):
     c = compare(ROOT / "problems" / name, intervals=6, overrides=SMALL)

@@ -131,6 +131,7 @@ def test_problem_settings_reach_the_muscles():
     assert own.muscles[-1].max_isometric_force == pytest.approx(3 * model["vas_int_r"].max_isometric_force)   # replaces 2
 
 
+@pytest.mark.slow
 def test_squat_to_stand_boundary_conditions_and_bounds():
     """A coarse solve (N = 4) of the activations variant: held start, q(T) = 0, v = 0 at both ends but free
     accelerations at t = 0 (initial_rest, not static_start), and the ankle on the problem's bound -0.5 rad
@@ -191,6 +192,7 @@ def test_free_midpoint_accelerations_need_forces_that_follow_the_state(tmp_path)
     assert info.value.key == "transcription.midpoint_acceleration" and "'muscles'" in str(info.value)
 
 
+@pytest.mark.slow
 def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
     """With Moco's explicit Hermite–Simpson (free midpoint accelerations) the squat-to-stand at N = 25 reaches
     Moco's optimum on the .osim made like ours (0.130019 at N = 50, docs/opensim.md) within 0.5 %; the
@@ -207,6 +209,7 @@ def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
     assert objective["linear"] > 1.03 * objective["free"]
 
 
+@pytest.mark.slow
 def test_moco_solution_as_our_guess(tmp_path):
     """A solution written with Moco's column labels (iid_pin/studies/moco/guess.py) starts our problem at that
     solution: the built initial point has its objective, and its accelerations where OpenSim's are given."""

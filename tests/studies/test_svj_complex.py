@@ -34,6 +34,7 @@ def test_control_points_are_the_design_with_the_start_at_rest_and_held():
     assert "knee_angle_c2" not in by_name and "knee_angle_c1" not in spec.outer.parameters
 
 
+@pytest.mark.slow
 def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_height():
     """svj_complex.toml with its control points free is svj.toml under the B-spline transcription with 12
     control points (same optimum); fixing them at that optimum, the inner problem (forces, floor reaction,

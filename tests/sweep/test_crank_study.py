@@ -67,6 +67,7 @@ def test_bundled_study_has_the_four_start_points():
     assert cases[0].spec.text != cases[1].spec.text and len({c.sha256 for c in cases}) == 4
 
 
+@pytest.mark.slow
 def test_sweep_writes_one_file_per_start_point_at_its_angle(swept):
     code, printed, errors, out, _ = swept
     assert code == 0, errors
@@ -83,6 +84,7 @@ def test_sweep_writes_one_file_per_start_point_at_its_angle(swept):
         assert (out / "figures" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_summary_holds_the_crank_report_numbers(swept):
     *_, out, _ = swept
     rows = _rows(out / "summary.csv")
@@ -101,6 +103,7 @@ def test_summary_holds_the_crank_report_numbers(swept):
     assert "peak crank moment" not in markdown                       # no pedaling findings
 
 
+@pytest.mark.slow
 def test_a_rerun_skips_the_matching_files_and_solves_the_missing_one(swept):
     *_, out, study = swept
     kept = (out / "A_base.h5").stat().st_mtime_ns

@@ -105,6 +105,7 @@ def test_graded_gravity_turns_backwards_by_the_grade():
     np.testing.assert_allclose(graded_gravity(g, 1.0), 9.81 * np.array([-1.0, 0.0, -1.0]) / math.sqrt(2))
 
 
+@pytest.mark.slow
 def test_uphill_case_solves_against_the_pitched_gravity(swept):
     """The UP case's gravity is pitched by atan(0.048) (backwards, |g| kept), and the joint torques re-check
     with Pinocchio's rnea under that gravity, not under level gravity."""
@@ -155,6 +156,7 @@ def test_warm_start_chain_changes_one_exponent_at_a_time():
     assert order[-2] == Criterion(3, 5) and order[-1].p is None
 
 
+@pytest.mark.slow
 def test_a_changed_problem_is_solved_again(swept, tmp_path):
     """plan() skips the files that match their case, not those of another mesh or model."""
     *_, out, _, study_file = swept
@@ -167,6 +169,7 @@ def test_a_changed_problem_is_solved_again(swept, tmp_path):
 
 
 # ---------------------------------------------------------------- the sweep
+@pytest.mark.slow
 def test_sweep_survives_a_killed_worker(swept):
     code, printed, errors, out, killed, _ = swept
     assert killed, "no worker was busy to be killed"
@@ -181,6 +184,7 @@ def test_sweep_survives_a_killed_worker(swept):
                                                       "summary.md"]
 
 
+@pytest.mark.slow
 def test_summary_tables_hold_every_case_headline(swept):
     *_, out, _, _ = swept
     lines = (out / "summary.csv").read_text().splitlines()
@@ -195,6 +199,7 @@ def test_summary_tables_hold_every_case_headline(swept):
     assert "| UP_maxmax | maxmax | Solve_Succeeded |" in markdown and "UP: peak crank moment highest with" in markdown
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes(swept, tmp_path):
     """Only the case whose file is missing is solved again (here in this process); the other is kept."""
     *_, out, _, study_file = swept
@@ -216,6 +221,7 @@ def test_an_interrupted_sweep_resumes(swept, tmp_path):
     assert code == 0 and "0 to solve" in printed
 
 
+@pytest.mark.slow
 def test_a_failed_case_is_recorded_and_the_others_run(tmp_path):
     conditions = CONDITIONS + "\n[conditions.HARD]\ncadence = 94.7\npower = 4000.0\n"
     study = write_study(tmp_path, criteria="p = [2]\nq = [2]", conditions=conditions,
@@ -264,6 +270,7 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path):
 
 
 # ---------------------------------------------------------------- figures
+@pytest.mark.slow
 def test_plot_writes_the_pedaling_figures_and_the_sweep_the_comparisons(swept, tmp_path):
     *_, out, _, _ = swept
     with redirect_stdout(io.StringIO()):
@@ -273,6 +280,7 @@ def test_plot_writes_the_pedaling_figures_and_the_sweep_the_comparisons(swept, t
     assert (out / "figures" / "UP_criteria.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_criteria_figure_has_a_panel_per_p_with_the_q_curves_and_max_max(swept):
     *_, out, _, _ = swept
     r = read_result(out / "UP_p2q2.h5")
@@ -307,6 +315,7 @@ def test_crank_metrics_of_a_phase_shift_and_a_scale_averaged_over_conditions():
         (a["C"] + b["C"]) / 2)
 
 
+@pytest.mark.slow
 def test_validate_a_sweep_against_references_by_crank_angle(swept, tmp_path):
     """Condition UP's reference is its p2q2 prediction itself (listed 360° on, backwards), condition B's the
     same curves with the crank moment divided by 1.25: p2q2's mean M is (0 + 0.25)/2, P = 0, r² = 1."""
@@ -339,6 +348,7 @@ def test_validate_a_sweep_against_references_by_crank_angle(swept, tmp_path):
     assert "## Crank moment (N m)" in (tmp_path / "report" / "validation.md").read_text()
 
 
+@pytest.mark.slow
 def test_crank_reference_must_cover_the_revolution(tmp_path, swept):
     *_, out, _, _ = swept
     (tmp_path / "half.csv").write_text("crank_angle,crank_moment\n" + "\n".join(f"{a},{a}" for a in range(0, 181, 10)))

@@ -37,6 +37,7 @@ def _state(result, k):
     return result.q[k], result.v[k], result.a[k]
 
 
+@pytest.mark.slow
 def test_hand_stays_on_the_handle_and_the_crank_obeys_its_dynamics(solved):
     """At every point (Hermite-Simpson midpoints included) the hand and the handle coincide in the plane to
     1e-6 m, and I θ'' + B θ' equals the moment of the hand's force about the crank axis, r eᵀF, computed
@@ -67,6 +68,7 @@ def test_hand_stays_on_the_handle_and_the_crank_obeys_its_dynamics(solved):
     np.testing.assert_allclose(-0.10 * ft, result.outputs["crank_moment"], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
     """rnea(q, v, a) from numeric Pinocchio equals the muscles' Σ r_i f_i (moment arms by finite differences of
     the path lengths) plus the loop's Jᵀλ and the crank load, in every row but the supports' (the crank's
@@ -97,6 +99,7 @@ def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
         np.testing.assert_allclose(tau[rows], (muscle + loop + load)[rows], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_rest_to_rest_clockwise_by_the_given_angle(solved):
     result, _ = solved
     c = result.joint("crank")
@@ -109,6 +112,7 @@ def test_rest_to_rest_clockwise_by_the_given_angle(solved):
     assert s["peak_crank_velocity"] > 100.0 / 1.0                               # faster than the mean somewhere
 
 
+@pytest.mark.slow
 def test_metabolic_power_formula(solved):
     """Each muscle's Ė = P/0.25 while it shortens, P/(-1.2) while it lengthens, P = -F_fibre v_fibre, recomputed
     from the muscle forces and the path lengths (rigid tendon, constant-thickness pennation: v_fibre = v_MT cos α,
@@ -196,6 +200,7 @@ def _reference(result, path, scale=1.25):
     np.savetxt(path, rows, delimiter=",", header="time,crank_angle,hand_force_normal", comments="")
 
 
+@pytest.mark.slow
 def test_validate_against_a_constructed_reference(solved, tmp_path, capsys):
     """The crank angle as measured gives NRMSE = M = P = C = 0, r2 = 1; the normal force measured 1.25 times the
     prediction gives Geers M = 1/1.25 - 1 = -0.2, P = 0, C = 0.2, r2 = 1 and NRMSE = 0.25 rms(F) / (1.25 range(F))
@@ -224,6 +229,7 @@ def test_validate_against_a_constructed_reference(solved, tmp_path, capsys):
     assert "Normal hand contact force (N)" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_study_script_runs_start_points_and_the_seed_table(tmp_path):
     """Two start points on a coarse mesh: one HDF5 each, the summary table, the figures, and the validation
     table per start point against references in a folder."""

@@ -52,6 +52,7 @@ def _simpson_mean(time, values) -> float:
     return float(np.sum(h / 6 * (values[0:-1:2] + 4 * values[1::2] + values[2::2])) / (time[-1] - time[0]))
 
 
+@pytest.mark.slow
 def test_solves_and_prints_the_pedaling_summary(solved):
     code, printed, result, _ = solved
     assert code == 0 and result.converged, result.status
@@ -66,6 +67,7 @@ def test_solves_and_prints_the_pedaling_summary(solved):
     assert s["right_leg_work_share"] == pytest.approx(0.5, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_feet_stay_on_the_pedals_at_every_point(solved):
     """Position residual of both loops ≤ 1e-6 m (and rad) at every point, midpoints included."""
     _, _, result, model = solved
@@ -81,6 +83,7 @@ def test_feet_stay_on_the_pedals_at_every_point(solved):
     assert worst <= 1e-6, worst
 
 
+@pytest.mark.slow
 def test_crank_moment_of_the_pedal_forces_follows_the_law_and_gives_the_power(solved):
     """r × F of both pedal forces about the bottom bracket (positions from Pinocchio, the foot's force on each
     pedal = − the pedal's force on the foot) equals the law at every point; its mean power is the condition's."""
@@ -105,6 +108,7 @@ def test_crank_moment_of_the_pedal_forces_follows_the_law_and_gives_the_power(so
     np.testing.assert_allclose(0.170 * tangential, moment, atol=1e-6 * 240)
 
 
+@pytest.mark.slow
 def test_pedal_angle_is_the_fourier_series_left_half_a_revolution_later(solved):
     _, _, result, _ = solved
     t = result.time
@@ -118,6 +122,7 @@ def test_pedal_angle_is_the_fourier_series_left_half_a_revolution_later(solved):
     assert result.parameters["pedal_angle_r_B1"] == 0.0
 
 
+@pytest.mark.slow
 def test_joint_torques_recheck_against_pinocchio_rnea(solved):
     """pin.rnea(q, v, a) = Σ_i r_i f_i + loop wrenches through Pinocchio's frame Jacobians + the drivetrain's −M
     on the crank, at every third point: muscles, loops and the law together are the whole dynamics."""
@@ -145,6 +150,7 @@ def test_joint_torques_recheck_against_pinocchio_rnea(solved):
             assert abs(result.outputs[f"pedal_{s}_moment_on_b"][k][1]) < 1e-6
 
 
+@pytest.mark.slow
 def test_legs_share_the_work_half_a_revolution_apart(solved):
     """The problem is the same with the legs swapped half a revolution later, and so is its optimum: the left
     leg's muscle forces are the right leg's shifted by T/2."""
@@ -157,6 +163,7 @@ def test_legs_share_the_work_half_a_revolution_apart(solved):
     np.testing.assert_allclose(f[half:, left], f[:half + 1, right], atol=1e-3 * f.max())
 
 
+@pytest.mark.slow
 def test_hdf5_holds_the_pedaling_outputs_with_units(solved):
     _, _, result, _ = solved
     n = len(result.time)
@@ -172,6 +179,7 @@ def test_hdf5_holds_the_pedaling_outputs_with_units(solved):
     assert activation.max() <= 1.0 + 1e-6
 
 
+@pytest.mark.slow
 def test_max_max_criterion_in_the_same_nlp(tmp_path):
     """The seed's max-max criterion (an epigraph variable s with f_i/N_i <= s): at the optimum s is the largest
     f/N over the revolution and the muscles, and the crank moment still follows the law."""
@@ -188,6 +196,7 @@ def test_max_max_criterion_in_the_same_nlp(tmp_path):
     np.testing.assert_allclose(result.outputs["crank_moment"], _law(result), atol=1e-6 * 240)
 
 
+@pytest.mark.slow
 def test_bike_fit_from_the_problem_file_moves_the_bottom_bracket(tmp_path, solved):
     """[model] joint_origins: a bottom bracket 1.5 cm lower (the saddle 1.5 cm higher above it) straightens the knee
     at bottom dead centre, and the feet stay on the pedals of the moved crank."""

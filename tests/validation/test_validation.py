@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 
 from iid_pin.base.errors import UserError
+from iid_pin.cli import main as cli_main
+from iid_pin.io.hdf5 import write_result
+from iid_pin.result import Result
 from iid_pin.validation.align import (Alignment, aligned_time, common_window, parse_alignment, parse_window,
                                       resample)
 from iid_pin.validation.forceplate import (G, analyse_jump, jump_height_from_flight_time,
@@ -318,7 +321,6 @@ def test_force_column_errors(tmp_path):
 # ============================================================================ report with a Result
 def _synthetic_result(force_scale=1.0, nodes=201, summary=None):
     """A 'predicted' SVJ that is the bundled measurement itself from movement start to take-off."""
-    result_mod = pytest.importorskip("iid_pin.result", reason="iid_pin.result.Result (helper C) not available")
     trial = load_reference(SJ)
     ts, te = trial.events["start"], trial.events["takeoff"]
     t = np.linspace(0.0, te - ts, nodes)
@@ -340,7 +342,7 @@ def _synthetic_result(force_scale=1.0, nodes=201, summary=None):
     cf = np.zeros((n, 1, 3))
     cf[:, 0, 2] = force_scale * at("grf") * trial.mass
     zero = np.zeros((n, 7))
-    return result_mod.Result(
+    return Result(
         time=t, joint_names=names, joint_units=units, q=q, v=zero, a=zero, tau_muscle=zero, tau_contact=zero,
         tau_reserve=zero, com_position=com, com_velocity=comv, objective=-1.0, contact_names=["foot"],
         contact_force=cf, contact_moment=np.zeros((n, 1, 3)), contact_cop=np.zeros((n, 1, 3)),
@@ -417,9 +419,8 @@ def test_unknown_quantity_and_missing_quantity():
 
 # ============================================================================ the command
 def _write_h5(tmp_path, result):
-    hdf5 = pytest.importorskip("iid_pin.io.hdf5", reason="iid_pin.io.hdf5 (helper C) not available")
     path = tmp_path / "svj.h5"
-    hdf5.write_result(path, result)
+    write_result(path, result)
     return path
 
 
@@ -491,9 +492,8 @@ def test_validate_command_bad_reference_files(tmp_path, capsys):
 
 
 def test_iid_pin_cli_has_validate(tmp_path, capsys):
-    cli = pytest.importorskip("iid_pin.cli")
     h5 = _write_h5(tmp_path, _synthetic_result(nodes=41))
-    rc = cli.main(["validate", str(h5), "--reference", SJ, "--quantity", "com_velocity,grf", "--no-figures",
+    rc = cli_main(["validate", str(h5), "--reference", SJ, "--quantity", "com_velocity,grf", "--no-figures",
                    "-o", str(tmp_path / "r")])
     assert rc == 0
     rows = list(csv.DictReader((tmp_path / "r" / "validation.csv").open()))
