@@ -194,6 +194,7 @@ print(json.dumps({"residual": [m.calcEquilibriumResidual(*c) for c in cases],
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim is not installed")
 @pytest.mark.parametrize("strain", [0.049, 0.1])
 def test_compliant_equilibrium_matches_opensim(strain):
@@ -269,6 +270,7 @@ def test_bad_tendon_settings_exit_2(tmp_path, capsys, muscles, key, words):
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("activation, scheme, explicit", [("dynamics", "free", None), ("bound", "linear", None),
                                                            ("dynamics", "linear", "linear")])
 def test_auto_midpoint_accelerations_follow_the_force_model(activation, scheme, explicit):

@@ -175,7 +175,8 @@ def _max_err(x, y) -> float:
     return float(np.max(np.abs(x - y))) if x.size else 0.0
 
 
-@pytest.fixture(scope="module", params=CASES)
+# the full human model takes the longest to build and compare: slow (the other cases stay in the inner loop)
+@pytest.fixture(scope="module", params=[pytest.param(c, marks=pytest.mark.slow) if c == "human" else c for c in CASES])
 def comparison(request, tmp_path_factory):
     """Max abs differences symbolic vs numeric Pinocchio over random states, per quantity."""
     model = _load_case(request.param, tmp_path_factory.mktemp(request.param))

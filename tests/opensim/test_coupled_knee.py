@@ -28,6 +28,7 @@ def _imported(tmp_path, osim=OSIM, mode="joints", name="knee.urdf", bodies="fixe
     return model, urdf
 
 
+@pytest.mark.slow
 def test_moving_knee_reproduces_the_osim_kinematics(tmp_path):
     """Every body but the patella (fixed on the tibia) where the .osim puts it, to 1e-12 m, at random postures
     with the translations set by the couplers; the pin's femur is millimetres off."""
@@ -64,6 +65,7 @@ def test_moving_knee_reproduces_the_osim_kinematics(tmp_path):
     assert off > 5e-4
 
 
+@pytest.mark.slow
 def test_patella_on_coupled_joints_follows_the_osim_kinematics(tmp_path):
     """--coupled-bodies joints: the patella on three coupled joints (its splines of knee_angle_r_beta =
     -knee_angle_r, as polynomials of knee_angle_r), every body where the .osim puts it within the stated fit
@@ -102,6 +104,7 @@ def _strip_wraps(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_moving_knee_path_lengths_and_moment_arms_equal_opensims(tmp_path):
     """Without wrap objects, the muscles not on the patella have OpenSim's lengths to 1e-9 m and its moment
     arms (the total derivative through the couplers) to 1e-7 m, where the pin knee is off by millimetres; with
@@ -231,6 +234,7 @@ def test_bad_couplers_are_user_errors(tmp_path):
     assert info.value.key == "forces.knee" and "--coupled-translations joints" in str(info.value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("urdf, bodies", [(KNEE_URDF, "fixed"), (PATELLA_URDF, "joints")])
 def test_bundled_knee_urdfs_are_fresh_imports(urdf, bodies):
     """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints`, and
@@ -307,6 +311,7 @@ def test_osim_with_our_paths_and_its_own_knee_has_our_lengths(tmp_path):
     assert worst < 1e-9
 
 
+@pytest.mark.slow
 def test_weighted_path_fit_trades_the_range_for_the_weighted_postures(tmp_path):
     """``fit_weight`` moves the fitted points (vas_int's on the patella) towards the weighted deep flexion: its
     unweighted residual grows over the range (the uniform fit is the least-squares one) while the length error

@@ -222,6 +222,7 @@ EXPECTED_DOFS = {
 }
 
 
+@pytest.mark.slow
 def test_urdf_loads_with_the_osim_coordinates_as_joints(imported):
     from iid_pin.model.loading import load_human
     from iid_pin.opensim.reader import parse_osim
@@ -244,6 +245,7 @@ def test_urdf_loads_with_the_osim_coordinates_as_joints(imported):
                 assert j.name in fixed, j.name
 
 
+@pytest.mark.slow
 def test_masses_and_inertias_are_the_osim_bodies(imported):
     import xml.etree.ElementTree as ET
 
@@ -268,6 +270,7 @@ def test_masses_and_inertias_are_the_osim_bodies(imported):
         assert load_human(urdf).total_mass == pytest.approx(sum(b.mass for b in osim.bodies.values()), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_link_poses_follow_the_osim_kinematics(imported):
     """Pinocchio's link frames = C-turned OpenSim body frames from iid_pin's exact kinematics, at random postures."""
     from iid_pin.model.loading import load_human
@@ -364,6 +367,7 @@ def test_locked_coordinate_is_fixed_at_its_default(tmp_path):
             np.testing.assert_allclose(ours[body][0], to_ours(pose), atol=1e-11, err_msg=body)
 
 
+@pytest.mark.slow
 def test_coupled_knee_translations_are_fitted_and_reported(imported):
     """squatToStand's knee: spline translations of knee_angle_r -> the pin joint with the best-fit centre, its
     error reported (and smaller than a fixed offset at the default angle); the patella fixed on the tibia."""
@@ -443,6 +447,7 @@ def test_muscle_parameters_equal_opensim(imported):
                 assert got == (pytest.approx(value, rel=1e-11) if isinstance(value, float) else value), (name, m.name, key)
 
 
+@pytest.mark.slow
 def test_load_muscles_reads_and_checks_the_optional_attributes(imported, tmp_path):
     from iid_pin.base.errors import UserError
     from iid_pin.model.muscles import OPTIONAL, load_muscles
@@ -463,6 +468,7 @@ def test_load_muscles_reads_and_checks_the_optional_attributes(imported, tmp_pat
             load_muscles(broken)
 
 
+@pytest.mark.slow
 def test_path_lengths_agree_with_the_casadi_model(imported):
     """The comparison's numpy path lengths = iid_pin.model.muscles.path_length on the loaded model."""
     import pinocchio as pin
@@ -500,6 +506,7 @@ def _within_rule(e) -> None:
         assert err < max(0.3 * ref, 0.01), (e.name, c, err, ref)
 
 
+@pytest.mark.slow
 def test_exact_muscles_match_opensim(imported):
     _need_opensim()
     for name, names in EXACT.items():
@@ -509,6 +516,7 @@ def test_exact_muscles_match_opensim(imported):
             assert errors[m].length_max < 1e-6 and max(errors[m].moment_arm_rms) < 1e-6, (name, m)
 
 
+@pytest.mark.slow
 def test_2d_gait_conditional_and_moving_points_within_the_rule(imported):
     _need_opensim()
     path, _, urdf = imported["2D_gait"]
@@ -518,6 +526,7 @@ def test_2d_gait_conditional_and_moving_points_within_the_rule(imported):
         _within_rule(e)
 
 
+@pytest.mark.slow
 def test_wrap_fits_within_the_rule_and_better_than_straight_lines(imported, fitted):
     for name in ("arm26", "squat"):
         path, model, urdf = fitted[name]
@@ -540,6 +549,7 @@ def test_wrap_fits_within_the_rule_and_better_than_straight_lines(imported, fitt
 KNOWN_SIGN_ERRORS = {("arm26.osim", "BIClong"): (9, 0), ("squatToStand_3dof9musc.osim", "bifemsh_r"): (1,)}
 
 
+@pytest.mark.slow
 def test_moment_arm_signs_agree_with_opensim(imported, fitted):
     """Where OpenSim's moment arm exceeds 5 mm ours has the same sign, on every grid posture (but the one above)."""
     for path, _, urdf in (imported["2D_gait"], fitted["arm26"], fitted["squat"]):
@@ -548,6 +558,7 @@ def test_moment_arm_signs_agree_with_opensim(imported, fitted):
             assert e.sign_errors == expected, (path.name, e.name, e.sign_errors)
 
 
+@pytest.mark.slow
 def test_approximations_are_listed_in_the_urdf(imported):
     _, model, urdf = imported["2D_gait"]
     text = urdf.read_text()
@@ -558,6 +569,7 @@ def test_approximations_are_listed_in_the_urdf(imported):
     assert "wrap objects TRI, TRIlonghh, TRIlongglen ignored" in arm_urdf.read_text()
 
 
+@pytest.mark.slow
 def test_opensim_map_names_every_coordinate(imported):
     """The <opensim> map: one coordinate per URDF joint, the patella's coupled coordinate as -knee_angle_r."""
     from iid_pin.opensim.mapping import read_opensim_map
@@ -570,6 +582,7 @@ def test_opensim_map_names_every_coordinate(imported):
     assert Path(imported["squat"][2].parent / osim.file).resolve() == imported["squat"][0].resolve()
 
 
+@pytest.mark.slow
 def test_bundled_squat_to_stand_is_a_fresh_import():
     """urdf/squat_to_stand.urdf = `iid-pin import-osim urdf/sources/squatToStand_3dof9musc.osim -o
     urdf/squat_to_stand.urdf --fit-wraps`: every element line the same, the muscle points within 1e-9 m (fitted

@@ -45,6 +45,7 @@ torque = "lumbar_moment"
 '''
 
 
+@pytest.mark.slow
 def test_parameter_resolve_equals_fresh_build(tmp_path):
     """One build, re-solved with a new parameter value, gives the fresh build's answer for that value."""
     spec = load_problem(_svj(tmp_path, LUMBAR_LOAD.format(value=0.0)), intervals=INTERVALS, method="trapezoidal")
@@ -102,6 +103,7 @@ def test_value_goal_as_a_constraint_and_switched_off(tmp_path):
     assert not any(g.name == "short_push" for g in load_problem(off).goals)
 
 
+@pytest.mark.slow
 def test_environment_bodies_left_out_of_weight_and_com(tmp_path):
     """A massive body on its own joint, marked environment, changes neither body weight nor the COM."""
     urdf = (ROOT / "urdf" / "svj.urdf").read_text()

@@ -14,6 +14,7 @@ from tests.paths import ROOT
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("problem", ["svj", "svja"])
 @pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "bspline"])
 def test_lifted_derivatives_match_casadi(problem, method):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from iid_pin.problem.build import build_problem
 from iid_pin.solve.driver import PreparedProblem
@@ -22,6 +23,7 @@ def test_scale_follows_the_larger_bound_and_leaves_small_variables_alone():
     assert np.allclose(variable_scale(lb, ub), [100.0, 2.5, 1.0, 1.0, 1.0, 2.0])
 
 
+@pytest.mark.slow
 def test_scaled_derivatives_equal_casadi_on_the_scaled_problem():
     spec = load_problem(ROOT / "problems" / "svj.toml", intervals=6)
     built = build_problem(spec)
@@ -44,6 +46,7 @@ def test_scaled_derivatives_equal_casadi_on_the_scaled_problem():
         assert float(ca.norm_inf(expected - got)) <= 1e-10 * size, name
 
 
+@pytest.mark.slow
 def test_scaled_and_unscaled_solves_reach_the_same_optimum():
     spec = load_problem(ROOT / "problems" / "svj.toml", intervals=10,
                         overrides=["forces.muscles.activation=bound"])

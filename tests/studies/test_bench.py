@@ -82,6 +82,7 @@ def no_solve(monkeypatch):
     monkeypatch.setattr(bench, "solve_row", solve)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCRIPTS)
 def test_script_on_a_missing_problem_file_exits_2(tmp_path, name):
     missing = tmp_path / "nowhere.toml"

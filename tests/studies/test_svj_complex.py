@@ -53,6 +53,7 @@ def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_heig
     assert check.summary["push_off_time"] == pytest.approx(nlp.summary["push_off_time"], rel=1e-5)
 
 
+@pytest.mark.slow
 def test_the_first_vertex_is_a_feasible_design():
     """Box's method needs one feasible vertex: the file's guesses must solve the inner problem (50 intervals)."""
     spec = load_problem(JUMP)

@@ -234,6 +234,7 @@ def test_interrupted_solve_writes_last_iterate(tmp_path, monkeypatch, capsys, in
     assert back.iterations <= 6
 
 
+@pytest.mark.slow
 def test_infeasible_task_exit_1_with_worst_constraints(tmp_path, capsys):
     text = (ROOT / "problems" / "svj.toml").read_text()
     text = text.replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')

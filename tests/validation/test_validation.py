@@ -424,6 +424,7 @@ def _write_h5(tmp_path, result):
     return path
 
 
+@pytest.mark.slow
 def test_validate_command_writes_table_and_figures(tmp_path, capsys):
     from iid_pin.validation.command import main
 

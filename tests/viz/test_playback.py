@@ -391,6 +391,7 @@ def test_static_html_renders_and_animates_in_headless_chromium(html_page, jumper
 
 
 # ----------------------------------------------------------------------------------------------- commands
+@pytest.mark.slow
 def test_play_and_plot_commands(jumper, tmp_path, capsys):
     urdf, result, _, _ = jumper
     h5 = write_result(tmp_path / "jump.h5", result)

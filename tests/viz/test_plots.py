@@ -109,6 +109,7 @@ def test_functions_return_figures_even_without_data():
         assert isinstance(make(bare), Figure)
 
 
+@pytest.mark.slow
 def test_plot_all_writes_nontrivial_pngs(result, tmp_path):
     lines = []
     written = plots.plot_all(result, tmp_path / "figs", progress=lines.append)
@@ -124,6 +125,7 @@ def test_plot_all_writes_nontrivial_pngs(result, tmp_path):
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == names  # no temporary files left
 
 
+@pytest.mark.slow
 def test_plot_all_skips_figures_without_data(tmp_path):
     lines = []
     written = plots.plot_all(synthetic_result(muscles=False, contacts=False), tmp_path, progress=lines.append)
