@@ -67,6 +67,7 @@ def _forces_at_opensim_paths(element, states, answer) -> np.ndarray:
                       for k, n in enumerate(names)] for st, s in zip(states, answer["states"])])
 
 
+@pytest.mark.slow
 def test_muscle_forces_match_opensim_at_the_same_paths(oracle):
     """Force = a F_max f_L f_V cos α + F_max (f_PE + β ṽ) cos α with F_max doubled, width 1.5, soleus passive
     off: equal to OpenSim's tendon force to 1e-5 F_max (the strength's smooth floor, ~1e-6 F_max / (f_L f_V)) wherever the musculotendon is taut (l > l_ts). Slack
@@ -93,6 +94,7 @@ def test_muscle_forces_match_opensim_at_the_same_paths(oracle):
         assert off > 100 * np.abs(ours - theirs).max() + 1.0
 
 
+@pytest.mark.slow
 def test_joint_moments_match_opensim(oracle):
     """Σ_i F_i r_i per coordinate with our paths (fitted via points, the patella on the tibia, the knee's pin
     centre) against OpenSim's, over states at the corners of Moco's bounds with random activations: RMS error
