@@ -6,7 +6,7 @@ urdf/sources/.
     python scripts/build_models.py --height 1.80 --mass 75 --out-dir /tmp/subject
     python scripts/build_models.py --out-dir /tmp/fit --knee-flexion-bdc 25 --seat-tube-angle 74
 
-The logic lives in iid_pin.builders.jumper, .cyclist and .arm_crank; this is only the command line. The
+The logic lives in iid_pin.builders (models.build_models; jumper, cyclist, arm_crank); this is only the command line. The
 jumpers can be scaled at load time; the cyclist is built at its rider's size (the bike must not scale with him),
 the arm on the crank at arm26's.
 """
@@ -14,25 +14,14 @@ the arm on the crank at arm26's.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from iid_pin.base.errors import UserError
-from iid_pin.builders.arm_crank import build_arm_crank_urdf
-from iid_pin.builders.cyclist import RIDER_HEIGHT, RIDER_MASS, BikeFit, build_cyclist_urdf
-from iid_pin.builders.jumper import build_urdf
+from iid_pin.builders.cyclist import RIDER_HEIGHT, RIDER_MASS, BikeFit
+from iid_pin.builders.models import build_models
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,19 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hip-distance", type=float, default=None,
                     help="m from the bottom bracket to the hip along the seat tube (instead of --knee-flexion-bdc)")
     args = ap.parse_args(argv)
+    fit = BikeFit(args.crank_length, args.seat_tube_angle, args.knee_flexion_bdc, args.pedal_angle_bdc,
+                  args.pelvis_tilt, args.hip_distance)
     try:
-        gait, arm = args.sources / "2D_gait.osim", args.sources / "arm26.osim"
-        for name, with_arms in (("svj", False), ("svja", True)):
-            text = build_urdf(gait, arm, with_arms=with_arms, height=args.height, mass=args.mass,
-                              urdf_dir=args.out_dir)
-            _write_atomic(args.out_dir / f"{name}.urdf", text)
-            print(f"wrote {args.out_dir / (name + '.urdf')}")
-        fit = BikeFit(args.crank_length, args.seat_tube_angle, args.knee_flexion_bdc, args.pedal_angle_bdc,
-                      args.pelvis_tilt, args.hip_distance)
-        _write_atomic(args.out_dir / "cyclist.urdf", build_cyclist_urdf(gait, fit, args.rider_height, args.rider_mass))
-        print(f"wrote {args.out_dir / 'cyclist.urdf'}")
-        _write_atomic(args.out_dir / "arm_crank.urdf", build_arm_crank_urdf(arm))
-        print(f"wrote {args.out_dir / 'arm_crank.urdf'}")
+        for path in build_models(args.sources, args.out_dir, args.height, args.mass, fit, args.rider_height,
+                                 args.rider_mass):
+            print(f"wrote {path}")
     except UserError as exc:
         print(f"build_models: error: {exc}", file=sys.stderr)
         return 2

@@ -235,25 +235,12 @@ def test_bundled_knee_urdfs_are_fresh_imports(urdf, bodies):
     """urdf/squat_to_stand_knee.urdf = `import-osim ... --fit-wraps --coupled-translations joints`, and
     squat_to_stand_knee_patella.urdf with `--coupled-bodies joints` too (points to 1e-9 m: fitted to OpenSim's
     lengths); without opensim, the links, joints and couplers."""
-    from iid_pin.opensim.check import opensim_available
-    from iid_pin.opensim.importer import import_osim, urdf_text
+    from iid_pin.opensim.check import fresh_import_differences, opensim_available
+    from iid_pin.opensim.importer import import_osim
 
     fit = opensim_available()
-    fresh = urdf_text(import_osim(OSIM, fit_wraps=fit, coupled_translations="joints", coupled_bodies=bodies),
-                      urdf).splitlines()
-    bundled = urdf.read_text().splitlines()
-    if not fit:
-        def cut(lines):
-            return [line for line in lines if "<point " not in line and "<muscle " not in line]
-
-        fresh, bundled = cut(fresh), cut(bundled)
-    assert len(fresh) == len(bundled)
-    for a, b in zip(fresh, bundled):
-        if "<point " in a:
-            xa, xb = (np.array(re.search(r'xyz="([^"]+)"', line).group(1).split(), dtype=float) for line in (a, b))
-            assert a.split("xyz")[0] == b.split("xyz")[0] and np.abs(xa - xb).max() < 1e-9, (a, b)
-        elif "<!--" not in a:
-            assert a == b
+    imported = import_osim(OSIM, fit_wraps=fit, coupled_translations="joints", coupled_bodies=bodies)
+    assert fresh_import_differences(imported, urdf, muscles=fit) == []
 
 
 @pytest.mark.parametrize("problem", ["squat_to_stand_knee.toml", "squat_to_stand_knee_patella.toml"])

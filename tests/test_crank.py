@@ -256,7 +256,10 @@ def test_arm_crank_model_regenerates_and_holds_the_crank():
     handle massless, the handle at crank_radius along the crank arm from the centre (crank_x, crank_y)."""
     from iid_pin.builders.arm_crank import build_arm_crank_urdf
 
-    assert build_arm_crank_urdf(ROOT / "urdf" / "sources" / "arm26.osim") == (ROOT / "urdf" / "arm_crank.urdf").read_text(), \
+    from iid_pin.model.urdf_compare import urdf_differences
+
+    fresh = build_arm_crank_urdf(ROOT / "urdf" / "sources" / "arm26.osim")
+    assert urdf_differences(fresh, (ROOT / "urdf" / "arm_crank.urdf").read_text(), abs_=1e-9) == [], \
         "arm_crank.urdf differs from a fresh build: rerun scripts/build_models.py"
     human = load_human(ROOT / "urdf" / "arm_crank.urdf")
     model = human.pin_model

@@ -10,6 +10,7 @@ import pytest
 
 from iid_pin.base.errors import UserError
 from iid_pin.builders.cyclist import BikeFit, build_cyclist_urdf
+from iid_pin.model.urdf_compare import urdf_differences
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import path_length
 
@@ -56,13 +57,13 @@ def close_leg(model, crank: float, pedal_angle: float, side: str = "r", start=(1
 
 
 def test_cyclist_regenerates_identically():
-    assert build_cyclist_urdf(GAIT) == (URDF / "cyclist.urdf").read_text(), \
+    assert urdf_differences(build_cyclist_urdf(GAIT), (URDF / "cyclist.urdf").read_text(), abs_=1e-9) == [], \
         "cyclist.urdf differs from a fresh build: rerun scripts/build_models.py"
 
 
 def test_rider_size_bike_and_joints(cyclist):
     model = cyclist.pin_model
-    assert cyclist.total_mass == pytest.approx(69.8, abs=1e-9)
+    assert cyclist.total_mass == pytest.approx(69.8, rel=1e-9)     # the file's 10 significant digits
     assert not cyclist.reference          # built at the rider's size: not scaled at load time
     names = cyclist.joint_names()
     assert sorted(names) == sorted(["crank", "pedal_r", "pedal_l"] + [f"{j}_{s}" for s in "rl" for j in LEG])

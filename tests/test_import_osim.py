@@ -566,31 +566,15 @@ def test_opensim_map_names_every_coordinate(imported):
 
 def test_bundled_squat_to_stand_is_a_fresh_import():
     """urdf/squat_to_stand.urdf = `iid-pin import-osim urdf/sources/squatToStand_3dof9musc.osim -o
-    urdf/squat_to_stand.urdf --fit-wraps`: every element line the same, the muscle points within 1e-9 m (fitted
-    to OpenSim's lengths); without opensim, the links and joints."""
-    import re
+    urdf/squat_to_stand.urdf --fit-wraps` by value (iid_pin.opensim.check.fresh_import_differences); without
+    opensim, the links and joints."""
+    from iid_pin.opensim.check import fresh_import_differences, opensim_available
+    from iid_pin.opensim.importer import import_osim
 
-    from iid_pin.opensim.check import opensim_available
-    from iid_pin.opensim.importer import import_osim, urdf_text
-
-    urdf = ROOT / "urdf" / "squat_to_stand.urdf"
     fit = opensim_available()
-    fresh = urdf_text(import_osim(SOURCES / "squatToStand_3dof9musc.osim", fit_wraps=fit), urdf).splitlines()
-    bundled = urdf.read_text().splitlines()
-    if not fit:
-        def cut(lines):
-            return lines[:next(i for i, line in enumerate(lines) if "<muscles>" in line)]
+    imported = import_osim(SOURCES / "squatToStand_3dof9musc.osim", fit_wraps=fit)
+    assert fresh_import_differences(imported, ROOT / "urdf" / "squat_to_stand.urdf", muscles=fit) == []
 
-        fresh, bundled = cut(fresh), cut(bundled)
-    assert len(fresh) == len(bundled)
-    for a, b in zip(fresh, bundled):
-        if "<!--" in a:
-            continue
-        if "<point " in a:
-            xa, xb = (np.array(re.search(r'xyz="([^"]+)"', line).group(1).split(), dtype=float) for line in (a, b))
-            assert a.split("xyz")[0] == b.split("xyz")[0] and np.abs(xa - xb).max() < 1e-9, (a, b)
-        else:
-            assert a == b
 
 
 # ------------------------------------------------------------------------------------------------

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -14,9 +16,11 @@ import pytest
 
 from iid_pin.base.errors import UserError
 from iid_pin.builders import jumper
+from iid_pin.builders.models import build_models
 from iid_pin.model.loading import link_pose_numeric, load_human
 from iid_pin.model.muscles import (active_force_length, force_velocity, load_muscles, passive_force_length,
                                    path_length, strength)
+from iid_pin.model.urdf_compare import urdf_differences
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "urdf"
@@ -64,31 +68,30 @@ def _moment_arms(human, q):
 
 
 def test_urdfs_regenerate_identically(tmp_path):
+    """The bundled jumpers are what the builder writes, by value (a rebuild on another CPU may differ in the
+    last digits of a fitted number)."""
     for name, arms in (("svj", False), ("svja", True)):
         text = jumper.build_urdf(SOURCES / "2D_gait.osim", SOURCES / "arm26.osim", with_arms=arms, urdf_dir=URDF)
-        assert text == (URDF / f"{name}.urdf").read_text(), f"{name}.urdf differs from a fresh build: rerun scripts/build_models.py"
+        assert urdf_differences(text, (URDF / f"{name}.urdf").read_text(), abs_=1e-9) == [], \
+            f"{name}.urdf differs from a fresh build: rerun scripts/build_models.py"
 
 
-def test_build_script_writes_every_model(tmp_path):
-    import runpy
-    import sys
-
-    argv = sys.argv
-    sys.argv = ["build_models.py", "--out-dir", str(tmp_path)]
-    try:
-        with pytest.raises(SystemExit) as exc:
-            runpy.run_path(str(ROOT / "scripts" / "build_models.py"), run_name="__main__")
-    finally:
-        sys.argv = argv
-    assert exc.value.code == 0
+def test_build_models_writes_every_model(tmp_path):
+    assert build_models(SOURCES, tmp_path) == [tmp_path / f"{n}.urdf" for n in ("svj", "svja", "cyclist", "arm_crank")]
     # the <opensim> map names the source .osim relative to where the URDF is written
     here = Path(os.path.relpath(SOURCES / "2D_gait.osim", tmp_path)).as_posix()
-    for name in ("svj", "svja"):
+    for name in ("svj", "svja", "cyclist", "arm_crank"):
         text = (tmp_path / f"{name}.urdf").read_text()
-        assert f'file="{here}"' in text
-        assert text.replace(f'file="{here}"', 'file="sources/2D_gait.osim"') == (URDF / f"{name}.urdf").read_text()
-    assert (tmp_path / "cyclist.urdf").read_text() == (URDF / "cyclist.urdf").read_text()
-    assert (tmp_path / "arm_crank.urdf").read_text() == (URDF / "arm_crank.urdf").read_text()
+        if name.startswith("svj"):
+            assert f'file="{here}"' in text
+            text = text.replace(f'file="{here}"', 'file="sources/2D_gait.osim"')
+        assert urdf_differences(text, (URDF / f"{name}.urdf").read_text(), abs_=1e-9) == [], name
+
+
+def test_build_script_runs():
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_models.py"), "--help"], capture_output=True,
+                         text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert run.returncode == 0 and "--rider-height" in run.stdout
 
 
 def test_masses_sum_to_the_osim_total(svj, svja):
@@ -250,7 +253,8 @@ def test_scaling_doubles_lengths_and_sets_the_mass(svja):
     ref = svja.reference
     big = load_human(URDF / "svja.urdf", subject_height=2 * ref["height"], subject_mass=1.5 * ref["mass"])
     assert big.subject == pytest.approx({"height": 2 * ref["height"], "mass": 1.5 * ref["mass"]})
-    assert big.total_mass == pytest.approx(1.5 * ref["mass"], rel=1e-12)
+    # to the file's precision: its link masses and reference mass are written with 10 significant digits
+    assert big.total_mass == pytest.approx(1.5 * ref["mass"], rel=1e-9)
     q = _q(svja, SQUAT)
     m0, m1 = svja.pin_model, big.pin_model
     d0, d1 = m0.createData(), m1.createData()
@@ -364,6 +368,6 @@ def test_lumped_body_has_the_osim_mass_distribution(svj, posture):
     pin.framesForwardKinematics(model, data, q)
     shank = data.oMf[model.getFrameId("shank")]
     pin.ccrba(model, data, q, np.zeros(model.nv))
-    assert sum(i.mass for i in model.inertias) == pytest.approx(mass, abs=1e-9)
+    assert sum(i.mass for i in model.inertias) == pytest.approx(mass, rel=1e-9)     # the file's 10 digits
     np.testing.assert_allclose((shank.rotation.T @ (com - shank.translation))[[0, 2]], com_osim[[0, 2]], atol=1e-9)
     assert data.Ig.inertia[1, 1] == pytest.approx(izz_osim, rel=1e-9)

@@ -102,7 +102,7 @@
     <!-- OpenSim CustomJoint knee_r, coordinate knee_angle_r -->
     <parent link="tibia_r"/>
     <child link="knee_angle_r_frame"/>
-    <origin xyz="-0.0115768461834 0.00148474000005 -0.0118387947603" rpy="3.6732051034e-06 2.47803106156e-17 1.57079632678"/>
+    <origin xyz="-0.01157684618 0.00148474 -0.01183879476" rpy="3.673205103e-06 2.478031062e-17 1.570796327"/>
     <axis xyz="1 0 0"/>
     <limit lower="-2.0944" upper="0" effort="0" velocity="0"/>
   </joint>
@@ -110,7 +110,7 @@
     <!-- OpenSim CustomJoint knee_r (child frame) -->
     <parent link="knee_angle_r_frame"/>
     <child link="femur_r"/>
-    <origin xyz="-0.00274999999989 -0.0117415141832 0.413810262825" rpy="-2.47803106157e-17 -3.6732051034e-06 -1.57079632678"/>
+    <origin xyz="-0.00275 -0.01174151418 0.4138102628" rpy="-2.478031062e-17 -3.673205103e-06 -1.570796327"/>
   </joint>
   <joint name="ankle_angle_r" type="revolute">
     <!-- OpenSim PinJoint ankle_r, coordinate ankle_angle_r -->
@@ -124,7 +124,7 @@
     <!-- OpenSim PinJoint ankle_r (child frame) -->
     <parent link="ankle_angle_r_frame"/>
     <child link="tibia_r"/>
-    <origin xyz="0.0174074224027 0.00105014021013 0.399744767134" rpy="0.0019600177021 0.0185589999873 0.105226188512"/>
+    <origin xyz="0.0174074224 0.00105014021 0.3997447671" rpy="0.001960017702 0.01855899999 0.1052261885"/>
   </joint>
   <joint name="back" type="fixed">
     <!-- OpenSim WeldJoint back -->
@@ -136,13 +136,13 @@
     <!-- OpenSim WeldJoint subtalar_r -->
     <parent link="calcn_r"/>
     <child link="talus_r"/>
-    <origin xyz="0.04877 0.00792 0.04195" rpy="1.24473836916e-17 -5.63798304989e-17 -1.34768869208e-17"/>
+    <origin xyz="0.04877 0.00792 0.04195" rpy="1.244738369e-17 -5.63798305e-17 -1.347688692e-17"/>
   </joint>
   <joint name="mtp_r" type="fixed">
     <!-- OpenSim WeldJoint mtp_r -->
     <parent link="calcn_r"/>
     <child link="toes_r"/>
-    <origin xyz="0.1788 -0.00108 -0.002" rpy="-5.74892600093e-23 -7.00421593776e-23 -5.45954164145e-17"/>
+    <origin xyz="0.1788 -0.00108 -0.002" rpy="-5.748926001e-23 -7.004215938e-23 -5.459541641e-17"/>
   </joint>
   <joint name="hip_flexion_r" type="revolute">
     <!-- OpenSim PinJoint hip_r, coordinate hip_flexion_r -->
@@ -162,64 +162,64 @@
     <!-- body patella_r (0.0862 kg), moved by knee_angle_r_beta (coupled to knee_angle_r): fixed on tibia_r at knee_angle_r = -1.047; over knee_angle_r in [-2.094, 0] its origin and muscle points move 12.8 mm RMS relative to tibia_r (26.6 mm relative to its OpenSim parent femur_r) -->
     <parent link="tibia_r"/>
     <child link="patella_r"/>
-    <origin xyz="0.0278829030313 -0.0012652600003 -0.0154353690759" rpy="-1.22309133748e-11 -0.299956 -3.13229088407e-12"/>
+    <origin xyz="0.02788290303 -0.00126526 -0.01543536908" rpy="-1.223091337e-11 -0.299956 -3.132290884e-12"/>
   </joint>
   <!-- Muscles (iid_pin extension, ignored by URDF parsers): SI units; points in link frames. -->
   <muscles>
-    <muscle name="bifemsh_r" max_isometric_force="557.114754098" optimal_fiber_length="0.1103" tendon_slack_length="0.105817218589" pennation_angle="0.26422317" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/bifemsh_r" path_note="wrap object BF_at_gastroc_r replaced by a fixed via point on tibia_r after bfsh_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="bifemsh_r" max_isometric_force="557.1147541" optimal_fiber_length="0.1103" tendon_slack_length="0.1058172186" pennation_angle="0.26422317" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/bifemsh_r" path_note="wrap object BF_at_gastroc_r replaced by a fixed via point on tibia_r after bfsh_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="femur_r" xyz="0.005 -0.0234 -0.2111"/>
-      <point link="tibia_r" xyz="-0.0404561959446 -0.0312310843637 -0.0285796610892"/>
+      <point link="tibia_r" xyz="-0.04045619594 -0.03123108436 -0.02857966109"/>
       <point link="tibia_r" xyz="-0.0301 -0.0318 -0.0419"/>
     </muscle>
-    <muscle name="med_gas_r" max_isometric_force="4690.57377" optimal_fiber_length="0.051" tendon_slack_length="0.398716332626" pennation_angle="0.16568155" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/med_gas_r" path_note="wrap object Gastroc_at_condyles_r replaced by a fixed via point on femur_r after gasmed_r-P1, fitted to OpenSim's length and moment arms (wrapping included); wrap object GasMed_at_shank_r replaced by a fixed via point on tibia_r after gasmed_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="med_gas_r" max_isometric_force="4690.57377" optimal_fiber_length="0.051" tendon_slack_length="0.3987163326" pennation_angle="0.16568155" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/med_gas_r" path_note="wrap object Gastroc_at_condyles_r replaced by a fixed via point on femur_r after gasmed_r-P1, fitted to OpenSim's length and moment arms (wrapping included); wrap object GasMed_at_shank_r replaced by a fixed via point on tibia_r after gasmed_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="femur_r" xyz="0.008 0.0208 -0.3788"/>
-      <point link="femur_r" xyz="-0.00289541254579 0.0173151038763 -0.377069713145"/>
-      <point link="tibia_r" xyz="-0.0592583388605 0.015011769703 -0.142175258943"/>
+      <point link="femur_r" xyz="-0.002895412546 0.01731510388 -0.3770697131"/>
+      <point link="tibia_r" xyz="-0.05925833886 0.0150117697 -0.1421752589"/>
       <point link="calcn_r" xyz="0.0044 0.0053 0.031"/>
     </muscle>
-    <muscle name="glut_max2_r" max_isometric_force="3337.583607" optimal_fiber_length="0.157" tendon_slack_length="0.0678871511793" pennation_angle="0.36738206" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/glut_max2_r" path_note="wrap object Gmax2_at_pelvis_r replaced by a fixed via point on pelvis after glmax2_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="glut_max2_r" max_isometric_force="3337.583607" optimal_fiber_length="0.157" tendon_slack_length="0.06788715118" pennation_angle="0.36738206" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/glut_max2_r" path_note="wrap object Gmax2_at_pelvis_r replaced by a fixed via point on pelvis after glmax2_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="pelvis" xyz="-0.1317 -0.0462 0.0087"/>
       <point link="pelvis" xyz="-0.1344 -0.0813 -0.0609"/>
-      <point link="pelvis" xyz="-0.123077903184 -0.0929789202212 -0.0851936200907"/>
+      <point link="pelvis" xyz="-0.1230779032 -0.09297892022 -0.08519362009"/>
       <point link="femur_r" xyz="-0.045 -0.0252 -0.0584"/>
       <point link="femur_r" xyz="-0.0156 -0.0419 -0.1016"/>
     </muscle>
-    <muscle name="psoas_r" max_isometric_force="2697.344262" optimal_fiber_length="0.1169" tendon_slack_length="0.0961207083983" pennation_angle="0.27991397" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/psoas_r" path_note="wrap object IL_at_brim_r replaced by a fixed via point on pelvis after iliacus_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="psoas_r" max_isometric_force="2697.344262" optimal_fiber_length="0.1169" tendon_slack_length="0.0961207084" pennation_angle="0.27991397" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/psoas_r" path_note="wrap object IL_at_brim_r replaced by a fixed via point on pelvis after iliacus_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="pelvis" xyz="-0.0605 -0.0843 0.0309"/>
       <point link="pelvis" xyz="-0.0135 -0.0756 -0.0557"/>
-      <point link="pelvis" xyz="-0.010657480586 -0.0765554843365 -0.0567733437808"/>
+      <point link="pelvis" xyz="-0.01065748059 -0.07655548434 -0.05677334378"/>
       <point link="femur_r" xyz="-0.0023 -0.0139 -0.0565"/>
       <point link="femur_r" xyz="-0.0122 -0.0196 -0.0637"/>
     </muscle>
-    <muscle name="rect_fem_r" max_isometric_force="2191.74098361" optimal_fiber_length="0.0759" tendon_slack_length="0.448493537399" pennation_angle="0.2170149" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/rect_fem_r" path_note="point recfem_r-P2 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point recfem_r-P3 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point recfem_r-P4 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); wrap object KnExt_at_fem_r replaced by a fixed via point on femur_r after recfem_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="rect_fem_r" max_isometric_force="2191.740984" optimal_fiber_length="0.0759" tendon_slack_length="0.4484935374" pennation_angle="0.2170149" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/rect_fem_r" path_note="point recfem_r-P2 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point recfem_r-P3 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point recfem_r-P4 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); wrap object KnExt_at_fem_r replaced by a fixed via point on femur_r after recfem_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="pelvis" xyz="-0.024 -0.0933 -0.0388"/>
-      <point link="femur_r" xyz="0.0372956913777 4.33568039887e-05 -0.407541770072"/>
-      <point link="patella_r" xyz="0.00644340707379 1.21674776001e-05 -0.00273663633833"/>
-      <point link="patella_r" xyz="0.00531851079654 2.29192594205e-05 0.00073291672768"/>
-      <point link="patella_r" xyz="0.00512329268344 -3.26493914787e-05 0.000606832215322"/>
+      <point link="femur_r" xyz="0.03729569138 4.335680399e-05 -0.4075417701"/>
+      <point link="patella_r" xyz="0.006443407074 1.21674776e-05 -0.002736636338"/>
+      <point link="patella_r" xyz="0.005318510797 2.291925942e-05 0.0007329167277"/>
+      <point link="patella_r" xyz="0.005123292683 -3.264939148e-05 0.0006068322153"/>
       <point link="tibia_r" xyz="0.0326 0.00047 -0.06312"/>
     </muscle>
     <muscle name="semimem_r" max_isometric_force="4105.465574" optimal_fiber_length="0.096" tendon_slack_length="0.3067" pennation_angle="0.2239" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/semimem_r" path_note="wrap object SM_at_condyles_r replaced by a fixed via point on tibia_r after semimem_r-P1, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="pelvis" xyz="-0.0987 -0.0614 -0.114"/>
-      <point link="tibia_r" xyz="-0.0342201184739 0.0195321681279 -0.039844158755"/>
+      <point link="tibia_r" xyz="-0.03422011847 0.01953216813 -0.03984415875"/>
       <point link="tibia_r" xyz="-0.029 0.0196 -0.0417"/>
     </muscle>
-    <muscle name="soleus_r" max_isometric_force="7924.996721" optimal_fiber_length="0.044" tendon_slack_length="0.276755872376" pennation_angle="0.38142888" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/soleus_r" path_note="exact (fixed path points only)">
+    <muscle name="soleus_r" max_isometric_force="7924.996721" optimal_fiber_length="0.044" tendon_slack_length="0.2767558724" pennation_angle="0.38142888" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/soleus_r" path_note="exact (fixed path points only)">
       <point link="tibia_r" xyz="-0.0076 -0.0098 -0.0916"/>
       <point link="calcn_r" xyz="0.0044 0.0053 0.031"/>
     </muscle>
-    <muscle name="tib_ant_r" max_isometric_force="2116.818162" optimal_fiber_length="0.0683" tendon_slack_length="0.240461026409" pennation_angle="0.19518281" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/tib_ant_r" path_note="exact (fixed path points only)">
+    <muscle name="tib_ant_r" max_isometric_force="2116.818162" optimal_fiber_length="0.0683" tendon_slack_length="0.2404610264" pennation_angle="0.19518281" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/tib_ant_r" path_note="exact (fixed path points only)">
       <point link="tibia_r" xyz="0.0154 -0.0162 -0.1312"/>
       <point link="tibia_r" xyz="0.0251 -0.0128 -0.1906"/>
       <point link="tibia_r" xyz="0.0233 0.0132 -0.3659"/>
       <point link="calcn_r" xyz="0.1166 0.0305 0.0178"/>
     </muscle>
-    <muscle name="vas_int_r" max_isometric_force="9593.95082" optimal_fiber_length="0.1293" tendon_slack_length="0.172210670346" pennation_angle="0.06309973" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/vas_int_r" path_note="point vasint_r-P3 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point vasint_r-P4 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); wrap object KnExt_at_fem_r replaced by a fixed via point on femur_r after vasint_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
+    <muscle name="vas_int_r" max_isometric_force="9593.95082" optimal_fiber_length="0.1293" tendon_slack_length="0.1722106703" pennation_angle="0.06309973" max_contraction_velocity="10" opensim_type="Millard2012EquilibriumMuscle" active_force_width_scale="1" tendon_strain="0.049" passive_fiber_strain="0.7" fiber_damping="0.01" activation_time_constant="0.01" deactivation_time_constant="0.04" ignore_passive_fiber_force="false" source="squatToStand_3dof9musc.osim /forceset/vas_int_r" path_note="point vasint_r-P3 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); point vasint_r-P4 on patella_r, which has no joint of its own here: fixed at the location on patella_r fitted to OpenSim's length and moment arms (wrapping included); wrap object KnExt_at_fem_r replaced by a fixed via point on femur_r after vasint_r-P2, fitted to OpenSim's length and moment arms (wrapping included)">
       <point link="femur_r" xyz="0.029 -0.031 -0.1924"/>
       <point link="femur_r" xyz="0.0335 -0.0285 -0.2084"/>
-      <point link="femur_r" xyz="0.012901775716 0.000777778109649 -0.376925608486"/>
-      <point link="patella_r" xyz="0.00394660137054 0.000770006688554 0.032892606539"/>
-      <point link="patella_r" xyz="0.00219722957972 0.00193492215935 0.00481656982013"/>
+      <point link="femur_r" xyz="0.01290177572 0.0007777781096 -0.3769256085"/>
+      <point link="patella_r" xyz="0.003946601371 0.0007700066886 0.03289260654"/>
+      <point link="patella_r" xyz="0.00219722958 0.001934922159 0.00481656982"/>
       <point link="tibia_r" xyz="0.03257 -0.00043 -0.0632"/>
     </muscle>
   </muscles>

@@ -48,8 +48,9 @@ from pathlib import Path
 import numpy as np
 
 from iid_pin.base.errors import UserError
-from iid_pin.builders.jumper import ARM_MUSCLES, SOURCE_ARM, Joint, JumperSpec, Link, muscle_vmax, spec_to_urdf
+from iid_pin.builders.base import ARM_MUSCLES, SOURCE_ARM, ModelSpec, muscle_vmax, rot_z, spec_to_urdf, unrotated
 from iid_pin.model.muscles import Muscle, PathPoint
+from iid_pin.model.urdf_tree import TreeJoint, TreeLink
 from iid_pin.opensim.reader import parse_osim
 
 SHOULDER_HEIGHT = 1.05      # m above the floor: a seated adult (display only)
@@ -82,11 +83,6 @@ THORAX_COLOR = (0.75, 0.72, 0.68, 1.0)
 HANDLE_COLOR = (0.2, 0.2, 0.2, 1.0)
 
 
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def styloid(arm_path: str | Path) -> np.ndarray:
     """arm26's ``r_radius_styloid`` marker in the r_ulna_radius_hand frame (m)."""
     root = ET.parse(str(arm_path)).getroot()
@@ -100,7 +96,7 @@ def styloid(arm_path: str | Path) -> np.ndarray:
 
 def _path_length(origin: np.ndarray, points_humerus: list, shoulder: float) -> float:
     """Length of origin (thorax) -> points (humerus frame) at a shoulder angle."""
-    world = [origin] + [_rot_z(shoulder) @ p for p in points_humerus]
+    world = [origin] + [rot_z(shoulder) @ p for p in points_humerus]
     return float(sum(np.linalg.norm(b - a) for a, b in zip(world[:-1], world[1:])))
 
 
@@ -151,12 +147,9 @@ def _arm26_muscles(arm) -> list:
     return muscles
 
 
-def arm_crank_spec(arm_path: str | Path) -> JumperSpec:
+def arm_crank_spec(arm_path: str | Path) -> ModelSpec:
     """The arm, its muscles and the crank (see the module docstring)."""
-    arm = parse_osim(arm_path)
-    for j in arm.joints.values():
-        if np.any(j.parent_orientation != 0.0) or np.any(j.child_orientation != 0.0):
-            raise UserError("rotated joint frames are not supported", file=arm.path, key=f"joint {j.name}")
+    arm = unrotated(parse_osim(arm_path))
     shoulder, elbow = arm.joints["r_shoulder"], arm.joints["r_elbow"]
     humerus, forearm = arm.bodies["r_humerus"], arm.bodies["r_ulna_radius_hand"]
     lateral = np.array([0.0, 0.0, elbow.parent_offset[2]])
@@ -166,43 +159,43 @@ def arm_crank_spec(arm_path: str | Path) -> JumperSpec:
     grip = np.array([wrist[0], wrist[1], 0.0]) + GRIP_BEYOND_WRIST * along
     torso_box = ("box", (0.22, 0.34, 0.55), (-0.06, 0.19, -0.2), THORAX_COLOR)
     links = [
-        Link("world"),
-        Link("thorax", note="fixed thorax (massless: it does not move); origin at the shoulder centre",
+        TreeLink("world"),
+        TreeLink("thorax", note="fixed thorax (massless: it does not move); origin at the shoulder centre",
              visuals=(torso_box,)),
-        Link("upper_arm", humerus.mass, humerus.com.copy(), humerus.inertia.copy(), "arm26 r_humerus (one arm)"),
-        Link("forearm", forearm.mass, forearm.com + lateral, forearm.inertia.copy(),
+        TreeLink("upper_arm", humerus.mass, humerus.com.copy(), humerus.inertia.copy(), "arm26 r_humerus (one arm)"),
+        TreeLink("forearm", forearm.mass, forearm.com + lateral, forearm.inertia.copy(),
              "arm26 r_ulna_radius_hand (forearm and hand, one arm)"),
-        Link("hand", note="the grip on the handle"),
-        Link("crank_slide", note="massless: the crank centre's forward slide"),
-        Link("crank_base", note="massless: the crank centre"),
-        Link("crank_arm", note="massless crank arm: its inertia and damping are in the problem file"),
-        Link("handle", note="massless handle", visuals=(("sphere", (0.018,), (0.0, 0.0, 0.0), HANDLE_COLOR),)),
+        TreeLink("hand", note="the grip on the handle"),
+        TreeLink("crank_slide", note="massless: the crank centre's forward slide"),
+        TreeLink("crank_base", note="massless: the crank centre"),
+        TreeLink("crank_arm", note="massless crank arm: its inertia and damping are in the problem file"),
+        TreeLink("handle", note="massless handle", visuals=(("sphere", (0.018,), (0.0, 0.0, 0.0), HANDLE_COLOR),)),
     ]
     height = np.array([0.0, 0.0, SHOULDER_HEIGHT])
     lo, hi = (math.radians(x) for x in SHOULDER_RANGE_DEG)
     el = elbow.coordinates[0]
     joints = [
-        Joint("thorax_joint", "fixed", "world", "thorax", height, note=f"shoulder centre {SHOULDER_HEIGHT:g} m above the floor"),
-        Joint("shoulder", "revolute", "thorax", "upper_arm", np.zeros(3), Z.copy(), lo, hi,
+        TreeJoint("thorax_joint", "fixed", "world", "thorax", height, note=f"shoulder centre {SHOULDER_HEIGHT:g} m above the floor"),
+        TreeJoint("shoulder", "revolute", "thorax", "upper_arm", np.zeros(3), Z.copy(), lo, hi,
               note="horizontal flexion from the frontal plane (arm26 r_shoulder_elev turned into the horizontal "
                    "plane; axis projected on the vertical)"),
-        Joint("elbow", "revolute", "upper_arm", "forearm", elbow_centre, Z.copy(), float(el.lower), float(el.upper),
+        TreeJoint("elbow", "revolute", "upper_arm", "forearm", elbow_centre, Z.copy(), float(el.lower), float(el.upper),
               note="arm26 r_elbow_flex (axis projected on the vertical; range of arm26)"),
-        Joint("hand_joint", "fixed", "forearm", "hand", grip,
+        TreeJoint("hand_joint", "fixed", "forearm", "hand", grip,
               note=f"grip {GRIP_BEYOND_WRIST:g} m beyond arm26's r_radius_styloid marker along the forearm"),
-        Joint("crank_x", "prismatic", "world", "crank_slide", height, np.array([1.0, 0.0, 0.0]),
+        TreeJoint("crank_x", "prismatic", "world", "crank_slide", height, np.array([1.0, 0.0, 0.0]),
               *CRANK_RANGES["crank_x"], note="crank centre, forward of the shoulder centre (fixed in a problem)"),
-        Joint("crank_y", "prismatic", "crank_slide", "crank_base", np.zeros(3), np.array([0.0, 1.0, 0.0]),
+        TreeJoint("crank_y", "prismatic", "crank_slide", "crank_base", np.zeros(3), np.array([0.0, 1.0, 0.0]),
               *CRANK_RANGES["crank_y"], note="crank centre, left of the shoulder centre (fixed in a problem)"),
-        Joint("crank", "revolute", "crank_base", "crank_arm", np.zeros(3), Z.copy(), -4 * math.pi, 4 * math.pi,
+        TreeJoint("crank", "revolute", "crank_base", "crank_arm", np.zeros(3), Z.copy(), -4 * math.pi, 4 * math.pi,
               note="crank angle: 0 = handle forward (+x), counterclockwise seen from above > 0"),
-        Joint("crank_radius", "prismatic", "crank_arm", "handle", np.zeros(3), np.array([1.0, 0.0, 0.0]),
+        TreeJoint("crank_radius", "prismatic", "crank_arm", "handle", np.zeros(3), np.array([1.0, 0.0, 0.0]),
               *CRANK_RANGES["crank_radius"], note="crank radius (fixed in a problem)"),
     ]
     muscles = _arm26_muscles(arm) + [shoulder_surrogate(name) for name in SHOULDER_MUSCLES]
     notes = ("one right arm in the horizontal plane at shoulder height (arm26 turned 90 deg about the forward "
              "axis), thorax fixed; a massless crank with its centre and radius set by fixed joints",)
-    return JumperSpec("arm_crank", tuple(links), tuple(joints), tuple(muscles), None, None, notes)
+    return ModelSpec("arm_crank", tuple(links), tuple(joints), tuple(muscles), None, None, notes)
 
 
 def build_arm_crank_urdf(arm_path: str | Path) -> str:
@@ -210,4 +203,4 @@ def build_arm_crank_urdf(arm_path: str | Path) -> str:
     header = (f"Generated by scripts/build_models.py from {SOURCE_ARM} and {SOURCE_SHOULDER} "
               "(iid_pin/builders/arm_crank.py): one arm in the horizontal plane on a crank handle. "
               "Do not edit by hand: rerun the script.")
-    return spec_to_urdf(arm_crank_spec(arm_path), header=header)
+    return spec_to_urdf(arm_crank_spec(arm_path), header)

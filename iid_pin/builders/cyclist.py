@@ -4,7 +4,7 @@ Rider (from ``2D_gait.osim``, opensim-core, Apache-2.0, read by iid_pin.opensim.
 (welded to the world: the pelvis sits on the saddle, the trunk is held still), both legs with hip, knee and
 ankle (subtalar and toes welded, as in the jumpers), segment masses and inertias, joint centres and ranges,
 and the 9 DeGrooteFregly2016 muscles of each leg with one leg's max isometric force and the jumpers' path
-approximations (``jumper.LEG_PATH_APPROXIMATION``). The chain runs forward from the pelvis as in OpenSim:
+approximations (``legs.LEG_PATH_APPROXIMATION``). The chain runs forward from the pelvis as in OpenSim:
 ``hip_flexion_s``, ``knee_angle_s``, ``ankle_angle_s`` (s = r, l) have OpenSim's names, signs and ranges and
 rotate about our -y. Every joint centre keeps its OpenSim position, lateral offsets included, so each leg
 moves in its own sagittal plane and every muscle point is OpenSim's. Scaled geometrically
@@ -29,7 +29,7 @@ saddle height: Holmes, Pruitt & Whalen 1994, Clin Sports Med 13:187; Bini, Hume 
 pelvis is tilted forward by ``pelvis_tilt_deg`` (25°: seated road cyclists hold the pelvis 25-30° forward
 of upright, LEOMO's "Pelvic Angle" reference of 60-65° to the horizontal for a normal seated posture).
 
-Frames: OpenSim x forward, y up, z right; ours x forward, y left, z up (``jumper.C``).
+Frames: OpenSim x forward, y up, z right; ours x forward, y left, z up (``base.C``).
 """
 
 from __future__ import annotations
@@ -42,11 +42,13 @@ import numpy as np
 from scipy.optimize import brentq
 
 from iid_pin.base.errors import UserError
+from iid_pin.builders.base import (C, SOURCE_GAIT, ModelSpec, combine, muscle_vmax, rot_y, sagittal, scale_spec,
+                                   spec_to_urdf, symmetric, unrotated)
+from iid_pin.builders.jumper import build_spec
+from iid_pin.builders.legs import LEG_MUSCLES, LEG_PATH_APPROXIMATION, fit_moving_point, foot_floor, limb_offsets, rule_note
 from iid_pin.model.anthropometry import scale_factors
-from iid_pin.builders.jumper import (C, LEG_MUSCLES, LEG_PATH_APPROXIMATION, SOURCE_GAIT, Joint, JumperSpec,
-                                           Link, build_spec, combine, fit_moving_point, foot_floor, limb_offsets,
-                                           muscle_vmax, sagittal, scale_spec, spec_to_urdf, unrotated)
 from iid_pin.model.muscles import Muscle, PathPoint
+from iid_pin.model.urdf_tree import TreeJoint, TreeLink
 from iid_pin.opensim.reader import moving_point_at_knot, parse_osim
 
 RIDER_HEIGHT, RIDER_MASS = 1.766, 69.8     # the seed's rider (Example II)
@@ -78,11 +80,6 @@ class BikeFit:
             raise UserError(f"must lie in [0.4, 1.2] m, got {self.hip_distance}", key="hip_distance")
 
 
-def _rot_y(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
 def _leg_links(gait, off: dict, side: str, floor_y: float) -> tuple[list, dict, np.ndarray]:
     """Thigh, shank, foot (talus + calcn + toes) and cleat links of one leg, their origins in the limb frame,
     and the cleat position in the foot frame (OpenSim axes)."""
@@ -93,10 +90,10 @@ def _leg_links(gait, off: dict, side: str, floor_y: float) -> tuple[list, dict, 
     for link, bodies in parts.items():
         m, c, inertia = combine([(gait.bodies[f"{b}_{s}"].mass, off[f"{b}_{s}"] + gait.bodies[f"{b}_{s}"].com
                                   - origin[link], gait.bodies[f"{b}_{s}"].inertia) for b in bodies])
-        links.append(Link(f"{link}_{s}", float(m), C @ c, 0.5 * (C @ inertia @ C.T + (C @ inertia @ C.T).T),
+        links.append(TreeLink(f"{link}_{s}", float(m), C @ c, symmetric(C @ inertia @ C.T),
                           f"2D_gait {' + '.join(f'{b}_{s}' for b in bodies)}"))
     cleat = np.array([off[f"toes_{s}"][0], floor_y, 0.0]) - origin["foot"]
-    links.append(Link(f"cleat_{s}", note="sole below the 2D_gait mtp joint centre (ball of the foot)"))
+    links.append(TreeLink(f"cleat_{s}", note="sole below the 2D_gait mtp joint centre (ball of the foot)"))
     return links, origin, cleat
 
 
@@ -120,20 +117,14 @@ def _right_leg_muscles(gait, off: dict, origin: dict) -> list:
             rule = "fixed" if p.kind == "fixed" else rules.get(p.name)
             if rule is None:
                 raise UserError(f"no approximation rule for {p.kind} point {p.name}", key=f"muscle {base}")
-            if rule == "fixed":
+            if rule in ("fixed", "keep"):
                 points.append(point(p.body, p.location))
-            elif rule == "drop":
-                notes.append(f"{p.kind} point {p.name} dropped")
-            elif rule == "keep":
-                points.append(point(p.body, p.location))
-                notes.append(f"{p.kind} point {p.name} kept as a fixed via point")
             elif rule[0] == "knot":
                 points.append(point(p.body, moving_point_at_knot(p, rule[1])))
-                notes.append(f"{p.kind} point {p.name} frozen at knee_angle = {rule[1]} rad")
-            else:
+            elif rule != "drop":
                 points.append(point(p.body, fit_moving_point(gait, om, p, rule[1], rule[2])))
-                notes.append(f"{p.kind} point {p.name} replaced by the fixed tibia point fitting OpenSim's length "
-                             f"at the spline knots for knee_angle in [{rule[1]}, {rule[2]}]")
+            if rule != "fixed":
+                notes.append(rule_note(p, rule))
         muscles.append(Muscle(f"{base}_r", om.max_isometric_force, om.optimal_fiber_length, om.tendon_slack_length,
                               om.pennation_angle, muscle_vmax(om, gait), tuple(points), f"{SOURCE_GAIT} {om.name}",
                               "; ".join(notes) or "exact (fixed path points only)"))
@@ -152,17 +143,17 @@ def _mirrored(muscle: Muscle, gait) -> Muscle:
     return replace(muscle, name=name, points=points, source=f"{SOURCE_GAIT} {om.name}")
 
 
-def rider_spec(gait_path: str | Path) -> JumperSpec:
+def rider_spec(gait_path: str | Path) -> ModelSpec:
     """Pelvis, torso and both legs with their muscles, at the OpenSim model's size; the pelvis is the root
     (no joint to the world yet)."""
     gait = unrotated(parse_osim(gait_path))
     off = {s: limb_offsets(gait, s) for s in SIDES}
     floor_y = foot_floor(gait, off["r"])[0]
     pelvis, torso = gait.bodies["pelvis"], gait.bodies["torso"]
-    links = [Link("world"),
-             Link("pelvis", pelvis.mass, C @ pelvis.com, C @ pelvis.inertia @ C.T, "2D_gait pelvis"),
-             Link("torso", torso.mass, C @ torso.com, C @ torso.inertia @ C.T, "2D_gait torso (head, arms, trunk)")]
-    joints = [Joint("lumbar", "fixed", "pelvis", "torso", C @ gait.joints["lumbar"].parent_offset,
+    links = [TreeLink("world"),
+             TreeLink("pelvis", pelvis.mass, C @ pelvis.com, C @ pelvis.inertia @ C.T, "2D_gait pelvis"),
+             TreeLink("torso", torso.mass, C @ torso.com, C @ torso.inertia @ C.T, "2D_gait torso (head, arms, trunk)")]
+    joints = [TreeJoint("lumbar", "fixed", "pelvis", "torso", C @ gait.joints["lumbar"].parent_offset,
                     note="2D_gait lumbar, welded at 0 (the trunk is held still on the handlebar)")]
     muscles, cleats = [], {}
     for s in SIDES:
@@ -174,28 +165,28 @@ def rider_spec(gait_path: str | Path) -> JumperSpec:
             return float(c.lower), float(c.upper)
 
         joints += [
-            Joint(f"hip_flexion_{s}", "revolute", "pelvis", f"thigh_{s}", C @ gait.joints[f"hip_{s}"].parent_offset,
+            TreeJoint(f"hip_flexion_{s}", "revolute", "pelvis", f"thigh_{s}", C @ gait.joints[f"hip_{s}"].parent_offset,
                   MINUS_Y.copy(), *rng(f"hip_{s}"), note=f"2D_gait hip_{s}"),
-            Joint(f"knee_angle_{s}", "revolute", f"thigh_{s}", f"shank_{s}", C @ sagittal(origin["shank"]),
+            TreeJoint(f"knee_angle_{s}", "revolute", f"thigh_{s}", f"shank_{s}", C @ sagittal(origin["shank"]),
                   MINUS_Y.copy(), *rng(f"knee_{s}"), note=f"2D_gait knee_{s}, a pin joint"),
-            Joint(f"ankle_angle_{s}", "revolute", f"shank_{s}", f"foot_{s}",
+            TreeJoint(f"ankle_angle_{s}", "revolute", f"shank_{s}", f"foot_{s}",
                   C @ sagittal(origin["foot"] - origin["shank"]), MINUS_Y.copy(), *rng(f"ankle_{s}"),
                   note=f"2D_gait ankle_{s}"),
-            Joint(f"cleat_{s}_joint", "fixed", f"foot_{s}", f"cleat_{s}", C @ cleats[s],
+            TreeJoint(f"cleat_{s}_joint", "fixed", f"foot_{s}", f"cleat_{s}", C @ cleats[s],
                   note="sole below the ball of the foot: on the pedal spindle"),
         ]
         if s == "r":
             muscles += _right_leg_muscles(gait, off[s], origin)
     muscles += [_mirrored(m, gait) for m in muscles]
     notes = ("pelvis and torso welded to the world (the pelvis on the saddle)",)
-    return JumperSpec("cyclist", tuple(links), tuple(joints), tuple(muscles), None, None, notes)
+    return ModelSpec("cyclist", tuple(links), tuple(joints), tuple(muscles), None, None, notes)
 
 
-def _joint(spec: JumperSpec, name: str) -> Joint:
+def _joint(spec: ModelSpec, name: str) -> TreeJoint:
     return next(j for j in spec.joints if j.name == name)
 
 
-def _segments(spec: JumperSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _segments(spec: ModelSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Right-leg thigh (hip -> knee) and shank (knee -> ankle) vectors (x, z), and the cleat in the foot frame."""
     return (_joint(spec, "knee_angle_r").origin[[0, 2]], _joint(spec, "ankle_angle_r").origin[[0, 2]],
             _joint(spec, "cleat_r_joint").origin)
@@ -207,12 +198,12 @@ def _bent(shank: np.ndarray, knee: float) -> np.ndarray:
     return np.array([shank[0] * c - shank[1] * s, shank[0] * s + shank[1] * c])
 
 
-def ankle_at(spec: JumperSpec, cleat_world: np.ndarray, pedal_angle: float) -> np.ndarray:
+def ankle_at(spec: ModelSpec, cleat_world: np.ndarray, pedal_angle: float) -> np.ndarray:
     """Ankle centre (x, z) with the cleat at ``cleat_world`` and the foot at ``pedal_angle`` (toe down > 0)."""
-    return cleat_world - (_rot_y(pedal_angle) @ _segments(spec)[2])[[0, 2]]
+    return cleat_world - (rot_y(pedal_angle) @ _segments(spec)[2])[[0, 2]]
 
 
-def knee_angle_at(spec: JumperSpec, hip: np.ndarray, cleat_world: np.ndarray, pedal_angle: float) -> float:
+def knee_angle_at(spec: ModelSpec, hip: np.ndarray, cleat_world: np.ndarray, pedal_angle: float) -> float:
     """Knee angle (rad, < 0 flexed) of the right leg with the hip centre at ``hip`` and the cleat at
     ``cleat_world`` (x, z), the foot at ``pedal_angle``: planar two-link inverse kinematics."""
     thigh, shank, _ = _segments(spec)
@@ -227,7 +218,7 @@ def knee_angle_at(spec: JumperSpec, hip: np.ndarray, cleat_world: np.ndarray, pe
     return brentq(gap, knee.lower, -1e-3, xtol=1e-14)
 
 
-def place_rider(spec: JumperSpec, fit: BikeFit) -> tuple[np.ndarray, float]:
+def place_rider(spec: ModelSpec, fit: BikeFit) -> tuple[np.ndarray, float]:
     """The hip centre (x, z) relative to the bottom bracket and its distance along the seat-tube line: given,
     or the one at which the knee is ``knee_flexion_bdc_deg`` flexed at bottom dead centre."""
     angle = math.radians(fit.seat_tube_angle_deg)
@@ -243,25 +234,25 @@ def place_rider(spec: JumperSpec, fit: BikeFit) -> tuple[np.ndarray, float]:
     return d * along, d
 
 
-def bike_joints(spec: JumperSpec, fit: BikeFit, hip: np.ndarray) -> tuple[list, list]:
+def bike_joints(spec: ModelSpec, fit: BikeFit, hip: np.ndarray) -> tuple[list, list]:
     """Links and joints of the bike and the saddle weld (world -> pelvis), around the scaled rider."""
     tilt = math.radians(fit.pelvis_tilt_deg)
     hip_in_pelvis = _joint(spec, "hip_flexion_r").origin
-    rotated = _rot_y(tilt) @ hip_in_pelvis
+    rotated = rot_y(tilt) @ hip_in_pelvis
     pelvis_origin = np.array([hip[0] - rotated[0], 0.0, hip[1] - rotated[2]])
     r = fit.crank_length
-    half_width = {s: float((_rot_y(tilt) @ _joint(spec, f"hip_flexion_{s}").origin)[1]) for s in SIDES}
-    links = [Link("crank_arms", note="massless crank, both arms"),
-             Link("pedal_body_r", note="massless pedal"), Link("pedal_body_l", note="massless pedal")]
+    half_width = {s: float((rot_y(tilt) @ _joint(spec, f"hip_flexion_{s}").origin)[1]) for s in SIDES}
+    links = [TreeLink("crank_arms", note="massless crank, both arms"),
+             TreeLink("pedal_body_r", note="massless pedal"), TreeLink("pedal_body_l", note="massless pedal")]
     joints = [
-        Joint("saddle", "fixed", "world", "pelvis", pelvis_origin, rpy=np.array([0.0, tilt, 0.0]),
+        TreeJoint("saddle", "fixed", "world", "pelvis", pelvis_origin, rpy=np.array([0.0, tilt, 0.0]),
               note=f"pelvis on the saddle, tilted {fit.pelvis_tilt_deg:g} deg forward; hip centres "
                    f"{-hip[0]:.4f} m behind and {hip[1]:.4f} m above the bottom bracket"),
-        Joint("crank", "revolute", "world", "crank_arms", np.zeros(3), PLUS_Y.copy(), -2 * math.pi, 4 * math.pi,
+        TreeJoint("crank", "revolute", "world", "crank_arms", np.zeros(3), PLUS_Y.copy(), -2 * math.pi, 4 * math.pi,
               note="bottom bracket; 0 = right arm up (right TDC), > 0 = pedal forward and down"),
-        Joint("pedal_r", "revolute", "crank_arms", "pedal_body_r", np.array([0.0, half_width["r"], r]), PLUS_Y.copy(),
+        TreeJoint("pedal_r", "revolute", "crank_arms", "pedal_body_r", np.array([0.0, half_width["r"], r]), PLUS_Y.copy(),
               -3 * math.pi, 3 * math.pi, note=f"right spindle, crank length {r:g} m; pedal angle = crank + pedal_r"),
-        Joint("pedal_l", "revolute", "crank_arms", "pedal_body_l", np.array([0.0, half_width["l"], -r]), PLUS_Y.copy(),
+        TreeJoint("pedal_l", "revolute", "crank_arms", "pedal_body_l", np.array([0.0, half_width["l"], -r]), PLUS_Y.copy(),
               -3 * math.pi, 3 * math.pi, note="left spindle, half a turn from the right; pedal angle = crank + pedal_l"),
     ]
     return links, joints

@@ -11,7 +11,7 @@ needed to build):
 - the named literature tables below (``LITERATURE``) for what the two files do not contain.
 
 Frames. OpenSim: x forward, y up, z right. Ours: x forward, y left, z up, i.e.
-``p_ours = C @ p_osim`` with ``C`` below. A rotation about OpenSim's +z is a rotation about our -y.
+``p_ours = C @ p_osim`` (``C`` of iid_pin.builders.base). A rotation about OpenSim's +z is a rotation about our -y.
 The chain is reversed (our root is the foot, OpenSim's is the pelvis); each reversed joint
 (ankle, knee, hip) rotates about +y and each forward joint (lumbar, shoulder, elbow) about -y, so
 that a coordinate value means the same relative posture as in OpenSim (knee_angle < 0 = flexion,
@@ -33,25 +33,23 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from iid_pin.base.errors import UserError
-from iid_pin.model.anthropometry import ScaleFactors, scale_factors
-from iid_pin.model.muscles import Muscle, PathPoint
-from iid_pin.opensim.reader import OsimJoint, OsimModel, OsimMuscle, OsimPathPoint, moving_point_at_knot, parse_osim
+from iid_pin.builders.base import (ARM_MUSCLES, C, SOURCE_ARM, SOURCE_GAIT, ModelSpec, combine, muscle_vmax,
+                                   parallel_axis, path, sagittal, scale_spec, spec_to_urdf, symmetric, unrotated)
+from iid_pin.builders.legs import (LEG_MUSCLES, LEG_PATH_APPROXIMATION, fit_moving_point, foot_floor, limb_offsets,
+                                   rule_note)
+from iid_pin.model.anthropometry import scale_factors
+from iid_pin.model.muscles import Muscle
+from iid_pin.model.urdf_tree import TreeJoint, TreeLink
 from iid_pin.opensim.importer import ImportedModel, import_osim
-from iid_pin.opensim.mapping import (MappedActuator, MappedBody, MappedCoordinate, MappedMuscle, MappedRoot,
-                                       OpenSimMap, opensim_map_lines)
+from iid_pin.opensim.mapping import MappedActuator, MappedBody, MappedCoordinate, MappedMuscle, MappedRoot, OpenSimMap
+from iid_pin.opensim.reader import OsimJoint, OsimModel, OsimMuscle, parse_osim
 
-# OpenSim (x fwd, y up, z right) -> ours (x fwd, y left, z up)
-C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-
-SOURCE_GAIT = "2D_gait.osim (opensim-org/opensim-core@0435b081, Apache-2.0)"
-SOURCE_ARM = "arm26.osim (opensim-org/opensim-models@20a888b9, CC BY 3.0; Holzbaur et al. 2005)"
 SOURCE_GAIT2392 = (
     "gait2392 (opensim-org/opensim-models@07927ac7 Models/Gait2392_Simbody/gait2392_millard2012muscle.osim, "
     "CC BY 3.0; low back after Anderson & Pandy 1999)"
@@ -106,80 +104,6 @@ SHOULDER_MUSCLES = {
 }
 HOLZBAUR_DELT1_INSERTION_HUMERUS = ((0.00896, -0.11883, 0.00585), SOURCE_HOLZBAUR + " (DELT1 path point 1)")
 
-# How each 2D_gait leg muscle's ConditionalPathPoint / MovingPathPoint is approximated by a fixed point
-# (applied by the importer, iid_pin.opensim.paths.rule_path; "fit" computed here by fit_moving_point).
-#   "drop": the conditional point is left out (it is active only outside the jump range or adds little);
-#   "keep": the conditional point is kept as a fixed via point at all postures;
-#   ("knot", x): the moving point is frozen at its spline knot x (rad of the knee angle), tibia frame;
-#   ("fit", lo, hi): the moving point is replaced by the fixed tibia point (x, y; z kept) whose path length
-#       best matches (least squares) the OpenSim path's length at the spline knots in [lo, hi] (knee angle,
-#       hip at 0), the OpenSim length being computed exactly from the knot values and the conditional point.
-# Chosen by comparing lengths and moment arms with OpenSim over the jump range (tests/test_opensim_moment_arms.py).
-LEG_PATH_APPROXIMATION = {
-    "iliopsoas": {"psoas_r-P3": "drop"},
-    "rect_fem": {"rect_fem_r-P2": "drop", "rect_fem_r-P3": ("fit", -2.0944, 0.0)},
-    "vasti": {"vas_int_r-P3": "drop", "vas_int_r-P4": ("fit", -2.0944, 0.0)},
-    "gastroc": {"med_gas_r-P2": "drop"},
-}
-LEG_MUSCLES = ("glut_max", "iliopsoas", "hamstrings", "rect_fem", "vasti", "bifemsh", "gastroc", "soleus", "tib_ant")
-ARM_MUSCLES = ("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA")
-
-
-# ----------------------------------------------------------------------------------------------
-# Our model description
-# ----------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Link:
-    name: str
-    mass: float = 0.0
-    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    note: str = ""
-    visuals: tuple = ()     # (shape, size, xyz, rgba) for display: "box" (lx, ly, lz), "sphere" (r,)
-
-
-@dataclass(frozen=True)
-class Joint:
-    name: str
-    kind: str  # revolute | prismatic | fixed
-    parent: str
-    child: str
-    origin: np.ndarray
-    axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    lower: float = 0.0
-    upper: float = 0.0
-    note: str = ""
-    rpy: np.ndarray = field(default_factory=lambda: np.zeros(3))   # origin rotation (roll, pitch, yaw), rad
-
-
-def _path(points) -> tuple:
-    """((link, xyz), ...) -> PathPoints."""
-    return tuple(PathPoint(link, xyz) for link, xyz in points)
-
-
-@dataclass(frozen=True)
-class JumperSpec:
-    name: str
-    links: tuple
-    joints: tuple
-    muscles: tuple
-    reference_height: float | None     # None: no <iid_reference> (a model that must not be scaled at load time)
-    reference_mass: float | None
-    notes: tuple = ()
-    opensim: OpenSimMap | None = None
-
-
-def _parallel_axis(d: np.ndarray) -> np.ndarray:
-    return float(d @ d) * np.eye(3) - np.outer(d, d)
-
-
-def combine(parts) -> tuple[float, np.ndarray, np.ndarray]:
-    """Rigid union of (mass, com, inertia-about-com) parts, all in one frame."""
-    m = sum(p[0] for p in parts)
-    c = sum(p[0] * p[1] for p in parts) / m
-    inertia = sum(p[2] + p[0] * _parallel_axis(p[1] - c) for p in parts)
-    return m, c, inertia
-
 
 def _subtract(whole, parts) -> tuple[float, np.ndarray, np.ndarray]:
     """Rigid body left when ``parts`` are removed from ``whole`` (inertias about their own COM, OpenSim axes).
@@ -193,7 +117,7 @@ def _subtract(whole, parts) -> tuple[float, np.ndarray, np.ndarray]:
     m_w, c_w, i_w = whole
     m = m_w - sum(p[0] for p in parts)
     c = (m_w * c_w - sum(p[0] * p[1] for p in parts)) / m
-    exact = i_w + m_w * _parallel_axis(c_w - c) - sum(p[2] + p[0] * _parallel_axis(p[1] - c) for p in parts)
+    exact = i_w + m_w * parallel_axis(c_w - c) - sum(p[2] + p[0] * parallel_axis(p[1] - c) for p in parts)
     if m <= 0 or exact[2, 2] <= 0:
         raise UserError("removing the arms from the torso leaves no mass or no sagittal inertia", key="torso")
     ratio = exact[2, 2] / i_w[2, 2]
@@ -201,111 +125,10 @@ def _subtract(whole, parts) -> tuple[float, np.ndarray, np.ndarray]:
     return m, c, inertia
 
 
-def _sym(i: np.ndarray) -> np.ndarray:
-    return 0.5 * (i + i.T)
-
-
 # ----------------------------------------------------------------------------------------------
 # The build
 # ----------------------------------------------------------------------------------------------
-def limb_offsets(gait: OsimModel, side: str) -> dict:
-    """Per OpenSim leg body: position of its origin in the limb frame (origin at the hip, axes of the
-    pelvis at q = 0), lateral measured from the hip plane."""
-    s = side
-    hip = gait.joints[f"hip_{s}"].parent_offset
-    knee = gait.joints[f"knee_{s}"].parent_offset
-    ankle = gait.joints[f"ankle_{s}"].parent_offset
-    sub = gait.joints[f"subtalar_{s}"].parent_offset
-    mtp = gait.joints[f"mtp_{s}"].parent_offset
-    return {
-        "pelvis": -hip,
-        f"femur_{s}": np.zeros(3),
-        f"tibia_{s}": knee.copy(),
-        f"talus_{s}": knee + ankle,
-        f"calcn_{s}": knee + ankle + sub,
-        f"toes_{s}": knee + ankle + sub + mtp,
-    }
-
-
-def sagittal(v: np.ndarray) -> np.ndarray:
-    return np.array([v[0], v[1], 0.0])
-
-
-def _rot_z(q: float) -> np.ndarray:
-    c, s = math.cos(q), math.sin(q)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def fit_moving_point(gait: OsimModel, om: OsimMuscle, moving: OsimPathPoint, lo: float, hi: float) -> np.ndarray:
-    """Fixed tibia point replacing a knee MovingPathPoint (see LEG_PATH_APPROXIMATION, rule "fit").
-
-    Points are put in the femur frame (hip and all other coordinates at 0); the OpenSim length at a knot
-    x uses the moving point's knot values and the conditional points active at x (their range is read
-    from the file). Least squares over the distinct knots (>= 0.01 rad apart) in [lo, hi].
-    """
-    from scipy.optimize import least_squares
-
-    knee = gait.joints["knee_r"].parent_offset
-    hip = gait.joints["hip_r"].parent_offset
-    xs = sorted(set(float(x) for x in moving.functions["x"].x if lo - 1e-9 <= x <= hi + 1e-9))
-    knots = [xs[0]]
-    for x in xs[1:]:
-        if x - knots[-1] >= 0.01:
-            knots.append(x)
-
-    def in_femur(p: OsimPathPoint, q: float, loc=None) -> np.ndarray:
-        loc = p.location if loc is None else loc
-        if p.body == "pelvis":
-            return loc - hip
-        if p.body.startswith("femur"):
-            return loc
-        return knee + _rot_z(q) @ loc
-
-    def opensim_length(q: float) -> float:
-        pts = []
-        for p in om.points:
-            if p.kind == "conditional" and not (p.range[0] <= q <= p.range[1]):
-                continue
-            pts.append(in_femur(p, q, moving_point_at_knot(p, q) if p is moving else None))
-        return float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
-
-    fixed_before = [p for p in om.points if p.kind == "fixed" and om.points.index(p) < om.points.index(moving)]
-    target = np.array([opensim_length(q) for q in knots])
-
-    def residual(xy: np.ndarray) -> np.ndarray:
-        pt = np.array([xy[0], xy[1], moving.location[2]])
-        out = []
-        for q in knots:
-            pts = [in_femur(p, q) for p in fixed_before] + [knee + _rot_z(q) @ pt]
-            out.append(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
-        return np.array(out) - target
-
-    sol = least_squares(residual, moving.location[:2], xtol=1e-12, ftol=1e-12, gtol=1e-12)
-    return np.array([sol.x[0], sol.x[1], moving.location[2]])
-
-
-def foot_floor(gait: OsimModel, off: dict) -> tuple[float, float, float]:
-    """(floor y, heel x, toe x) in the limb frame, from the right foot's contact spheres: the floor touches
-    the lower sphere at q = 0 (the heel sphere's bottom is 6 mm higher; both contact points are put on the floor).
-    The support runs from the back of the heel sphere to the front of the forefoot sphere (centre ∓ radius):
-    the extent over which those spheres can carry load, i.e. the sole from heel pad to metatarsal heads."""
-    heel_b, heel_p, heel_r = gait.spheres["heel_r"]
-    toe_b, toe_p, toe_r = gait.spheres["front_r"]
-    heel = off[heel_b] + heel_p
-    toe = off[toe_b] + toe_p
-    floor = min(heel[1] - heel_r, toe[1] - toe_r)
-    return floor, heel[0] - heel_r, toe[0] + toe_r
-
-
-def unrotated(model: OsimModel) -> OsimModel:
-    """``model`` if no joint frame is rotated (the construction here assumes parallel body axes at q = 0)."""
-    for j in model.joints.values():
-        if np.any(j.parent_orientation != 0.0) or np.any(j.child_orientation != 0.0):
-            raise UserError("rotated joint frames are not supported", file=model.path, key=f"joint {j.name}")
-    return model
-
-
-def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_arms: bool = False) -> JumperSpec:
+def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_arms: bool = False) -> ModelSpec:
     """Assemble the SVJ (``with_arms=False``) or SVJA model at the OpenSim model's own size."""
     gait = unrotated(parse_osim(gait_path))
     arm = unrotated(parse_osim(arm_path)) if with_arms else None
@@ -337,7 +160,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
         return "torso", C @ p
 
     # ---- segments
-    links = [Link("world"), Link("root_x_link"), Link("root_z_link"), Link("toe_pivot")]
+    links = [TreeLink("world"), TreeLink("root_x_link"), TreeLink("root_z_link"), TreeLink("toe_pivot")]
     lumped = {}
     for link_name, bodies in (("foot", ("talus", "calcn", "toes")), ("shank", ("tibia",)), ("thigh", ("femur",))):
         parts = []
@@ -397,9 +220,9 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     order = ["foot", "shank", "thigh", "pelvis", "torso"] + (["upper_arm", "forearm"] if arm is not None else [])
     for name in order:
         m, c, inertia = lumped[name]
-        links.append(Link(name, float(m), C @ c, _sym(C @ inertia @ C.T), body_notes[name]))
+        links.append(TreeLink(name, float(m), C @ c, symmetric(C @ inertia @ C.T), body_notes[name]))
     for fname in ("heel", "toe", "sole"):
-        links.append(Link(fname))
+        links.append(TreeLink(fname))
 
     # ---- joints
     y, ny = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0])
@@ -410,57 +233,57 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     pelvis_coords = {c.name: (c.lower, c.upper) for c in gait.joints["groundPelvis"].coordinates}
     toe_offset = np.array([toe_x - o_foot[0], 0.0, 0.0])
     joints = [
-        Joint("root_x", "prismatic", "world", "root_x_link", np.zeros(3), np.array([1.0, 0, 0]), *pelvis_coords["pelvis_tx"],
+        TreeJoint("root_x", "prismatic", "world", "root_x_link", np.zeros(3), np.array([1.0, 0, 0]), *pelvis_coords["pelvis_tx"],
               note="range of 2D_gait pelvis_tx"),
-        Joint("root_z", "prismatic", "root_x_link", "root_z_link", np.zeros(3), np.array([0, 0, 1.0]), *pelvis_coords["pelvis_ty"],
+        TreeJoint("root_z", "prismatic", "root_x_link", "root_z_link", np.zeros(3), np.array([0, 0, 1.0]), *pelvis_coords["pelvis_ty"],
               note="range of 2D_gait pelvis_ty"),
-        Joint("root_pitch", "revolute", "root_z_link", "toe_pivot", toe_offset.copy(), y.copy(),
+        TreeJoint("root_pitch", "revolute", "root_z_link", "toe_pivot", toe_offset.copy(), y.copy(),
               *pelvis_coords["pelvis_tilt"],
               note="foot pitch about the toe (forefoot) point: > 0 lifts the heel; range of 2D_gait pelvis_tilt"),
-        Joint("toe_pivot_joint", "fixed", "toe_pivot", "foot", -toe_offset,
+        TreeJoint("toe_pivot_joint", "fixed", "toe_pivot", "foot", -toe_offset,
               note="back from the pivot at the toe to the foot origin (on the sole below the ankle)"),
-        Joint("ankle_angle", "revolute", "foot", "shank", C @ (sagittal(ankle_r) - o_foot), y.copy(), *rng(gait.joints["ankle_r"]),
+        TreeJoint("ankle_angle", "revolute", "foot", "shank", C @ (sagittal(ankle_r) - o_foot), y.copy(), *rng(gait.joints["ankle_r"]),
               note="2D_gait ankle_r (reversed: child is the shank)"),
-        Joint("knee_angle", "revolute", "shank", "thigh", C @ (sagittal(knee_r) - sagittal(ankle_r)), y.copy(),
+        TreeJoint("knee_angle", "revolute", "shank", "thigh", C @ (sagittal(knee_r) - sagittal(ankle_r)), y.copy(),
               *rng(gait.joints["knee_r"]), note="2D_gait knee_r, a pin joint (fixed knee centre)"),
-        Joint("hip_flexion", "revolute", "thigh", "pelvis", C @ (-sagittal(knee_r)), y.copy(), *rng(gait.joints["hip_r"]),
+        TreeJoint("hip_flexion", "revolute", "thigh", "pelvis", C @ (-sagittal(knee_r)), y.copy(), *rng(gait.joints["hip_r"]),
               note="2D_gait hip_r (reversed: child is the pelvis)"),
-        Joint("lumbar_extension", "revolute", "pelvis", "torso", C @ (sagittal(lumbar) - sagittal(hip_r)), ny.copy(),
+        TreeJoint("lumbar_extension", "revolute", "pelvis", "torso", C @ (sagittal(lumbar) - sagittal(hip_r)), ny.copy(),
               *rng(gait.joints["lumbar"]), note="2D_gait lumbar"),
     ]
     if arm is not None:
         sh, el = arm.joints["r_shoulder"], arm.joints["r_elbow"]
         joints += [
-            Joint("shoulder_elev", "revolute", "torso", "upper_arm", C @ shoulder_torso, ny.copy(), *rng(sh),
+            TreeJoint("shoulder_elev", "revolute", "torso", "upper_arm", C @ shoulder_torso, ny.copy(), *rng(sh),
                   note="arm26 r_shoulder_elev; axis projected on the sagittal normal; centre from " + SOURCE_RAJAGOPAL),
-            Joint("elbow_flex", "revolute", "upper_arm", "forearm", C @ sagittal(el.parent_offset), ny.copy(), *rng(el),
+            TreeJoint("elbow_flex", "revolute", "upper_arm", "forearm", C @ sagittal(el.parent_offset), ny.copy(), *rng(el),
                   note="arm26 r_elbow_flex; axis projected on the sagittal normal"),
         ]
     joints += [
-        Joint("heel_joint", "fixed", "foot", "heel", np.array([heel_x - o_foot[0], 0.0, 0.0]),
+        TreeJoint("heel_joint", "fixed", "foot", "heel", np.array([heel_x - o_foot[0], 0.0, 0.0]),
               note="back of the 2D_gait heel contact sphere, on the floor"),
-        Joint("toe_joint", "fixed", "foot", "toe", np.array([toe_x - o_foot[0], 0.0, 0.0]),
+        TreeJoint("toe_joint", "fixed", "foot", "toe", np.array([toe_x - o_foot[0], 0.0, 0.0]),
               note="front of the 2D_gait forefoot contact sphere, on the floor"),
-        Joint("sole_joint", "fixed", "foot", "sole", np.zeros(3), note="below the ankle centre, on the floor"),
+        TreeJoint("sole_joint", "fixed", "foot", "sole", np.zeros(3), note="below the ankle centre, on the floor"),
     ]
 
     # ---- muscles
     muscles = []
     for base in LEG_MUSCLES:
         m = gait_in.muscle(f"{base}_r")
-        notes_m = [_rule_note(p, LEG_PATH_APPROXIMATION[base][p.name]) for p in gait.muscles[m.name].points
+        notes_m = [rule_note(p, LEG_PATH_APPROXIMATION[base][p.name]) for p in gait.muscles[m.name].points
                    if p.kind != "fixed"]
         muscles.append(Muscle(
             base, 2.0 * m.max_isometric_force, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle,
             muscle_vmax(gait.muscles[m.name], gait),
-            _path(leg_point(p.link, C.T @ np.array(p.position)) for p in m.points),
+            path(leg_point(p.link, C.T @ np.array(p.position)) for p in m.points),
             f"{SOURCE_GAIT} {m.name}, force x2 (both legs)", "; ".join(notes_m) or "exact (fixed path points only)",
         ))
     for base, d in TRUNK_MUSCLES.items():
         pts = tuple(trunk_point(b, np.array(p) * (s_pelvis if b == "pelvis" else s_torso)) for b, p in d["points"])
         muscles.append(Muscle(
             base, 2.0 * d["max_isometric_force"], d["optimal_fiber_length"], d["tendon_slack_length"], d["pennation_angle"],
-            d["max_contraction_velocity"], _path(pts), f"{SOURCE_GAIT2392} {base}_r, force x2 (both sides)",
+            d["max_contraction_velocity"], path(pts), f"{SOURCE_GAIT2392} {base}_r, force x2 (both sides)",
             "points scaled from gait2392 into the 2D_gait pelvis/torso frames",
         ))
     if arm is not None:
@@ -478,7 +301,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
             muscles.append(Muscle(
                 name, 2.0 * m.max_isometric_force, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle,
                 muscle_vmax(arm.muscles[name], arm),
-                _path(arm_point(p.link, C.T @ np.array(p.position)) for p in m.points),
+                path(arm_point(p.link, C.T @ np.array(p.position)) for p in m.points),
                 f"{SOURCE_ARM} {name}, force x2 (both arms)", "wrap objects dropped: straight segments between the path points",
             ))
         ins = np.array(HOLZBAUR_DELT1_INSERTION_HUMERUS[0])
@@ -487,7 +310,7 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     ref_h = _reference_height(off["r"], floor_y, shoulder_torso, lumbar, hip_r, lit["winter_height_ratio"])
     total = sum(link.mass for link in links)
     osim_map = _opensim_map(gait, off, link_origin, leg_link, hip_r)
-    return JumperSpec("svja" if with_arms else "svj", tuple(links), tuple(joints), tuple(muscles), ref_h, total, tuple(notes),
+    return ModelSpec("svja" if with_arms else "svj", tuple(links), tuple(joints), tuple(muscles), ref_h, total, tuple(notes),
                       osim_map)
 
 
@@ -542,25 +365,6 @@ def _inertial(imported: ImportedModel, body: str) -> tuple[float, np.ndarray, np
     return link.mass, C.T @ link.com, C.T @ link.inertia @ C
 
 
-def _rule_note(p, rule) -> str:
-    """The path note of one LEG_PATH_APPROXIMATION rule."""
-    if rule == "drop":
-        return f"{p.kind} point {p.name} dropped"
-    if rule == "keep":
-        return f"{p.kind} point {p.name} kept as a fixed via point"
-    if rule[0] == "knot":
-        return f"{p.kind} point {p.name} frozen at knee_angle = {rule[1]} rad"
-    return (f"{p.kind} point {p.name} replaced by the fixed tibia point fitting OpenSim's length "
-            f"at the spline knots for knee_angle in [{rule[1]}, {rule[2]}]")
-
-
-def muscle_vmax(om: OsimMuscle, model: OsimModel) -> float:
-    """The muscle's max contraction velocity, which this builder needs from the file."""
-    if om.max_contraction_velocity is None:
-        raise UserError("no <max_contraction_velocity>", file=model.path, key=f"muscle {om.name}")
-    return om.max_contraction_velocity
-
-
 def _shoulder_surrogate(name: str, d: dict, insertion: np.ndarray, shoulder_torso: np.ndarray) -> Muscle:
     """Two-point shoulder muscle: insertion on the humerus, origin on the torso straight above it such that
     the musculotendon length at q = 0 is l_ts + l_opt cos(alpha) (fibre at optimal length, arm hanging)."""
@@ -569,7 +373,7 @@ def _shoulder_surrogate(name: str, d: dict, insertion: np.ndarray, shoulder_tors
     origin_torso = shoulder_torso + np.array([ins[0], ins[1] + length, ins[2]])
     return Muscle(
         name, 2.0 * d["max_isometric_force"], d["optimal_fiber_length"], d["tendon_slack_length"], d["pennation_angle"],
-        d["max_contraction_velocity"], _path((("torso", C @ origin_torso), ("upper_arm", C @ ins))),
+        d["max_contraction_velocity"], path((("torso", C @ origin_torso), ("upper_arm", C @ ins))),
         f"{SOURCE_HOLZBAUR} {name}, force x2 (both arms)",
         "surrogate path: insertion at Holzbaur DELT1 humerus insertion, origin above it at optimal fibre length at q=0",
     )
@@ -588,112 +392,6 @@ def _reference_height(off, floor_y, shoulder_torso, lumbar, hip_r, ratios) -> fl
     return float(np.mean(est))
 
 
-# ----------------------------------------------------------------------------------------------
-# Scaling and writing
-# ----------------------------------------------------------------------------------------------
-def scale_spec(spec: JumperSpec, factors: ScaleFactors) -> JumperSpec:
-    """The same model scaled geometrically (see iid_pin.model.anthropometry)."""
-    if factors.is_identity:
-        return spec
-    s_l = factors.length
-    links = tuple(replace(l, mass=l.mass * factors.mass, com=l.com * s_l, inertia=l.inertia * factors.inertia) for l in spec.links)
-    joints = tuple(
-        replace(j, origin=j.origin * s_l,
-                lower=j.lower * (s_l if j.kind == "prismatic" else 1.0), upper=j.upper * (s_l if j.kind == "prismatic" else 1.0))
-        for j in spec.joints
-    )
-    muscles = tuple(
-        replace(m, max_isometric_force=m.max_isometric_force * factors.force, optimal_fiber_length=m.optimal_fiber_length * s_l,
-                tendon_slack_length=m.tendon_slack_length * s_l, points=tuple(PathPoint(pt.link, pt.position * s_l) for pt in m.points))
-        for m in spec.muscles
-    )
-    return replace(spec, links=links, joints=joints, muscles=muscles, reference_height=spec.reference_height * s_l,
-                   reference_mass=spec.reference_mass * factors.mass,
-                   opensim=spec.opensim and spec.opensim.scaled(s_l))
-
-
-def _f(x: float) -> str:
-    s = f"{float(x):.12g}"
-    return "0" if s in ("-0", "0") else s
-
-
-def _v(v) -> str:
-    return " ".join(_f(x) for x in v)
-
-
-def _visual_lines(visuals) -> list:
-    """URDF <visual> elements (display only) of a link's (shape, size, xyz, rgba) tuples."""
-    lines = []
-    for shape, size, xyz, rgba in visuals:
-        geometry = f'<box size="{_v(size)}"/>' if shape == "box" else f'<sphere radius="{_f(size[0])}"/>'
-        lines += ["    <visual>", f'      <origin xyz="{_v(xyz)}" rpy="0 0 0"/>', f"      <geometry>{geometry}</geometry>",
-                  f'      <material name=""><color rgba="{_v(rgba)}"/></material>', "    </visual>"]
-    return lines
-
-
-def spec_to_urdf(spec: JumperSpec, command: str = "scripts/build_models.py", header: str | None = None) -> str:
-    """URDF text (deterministic) with the <muscles> and (if the spec has a reference size) <iid_reference>
-    extension elements; ``header`` replaces the jumpers' provenance comment."""
-    if header is None:
-        header = (f"Generated by {command} from {SOURCE_GAIT}"
-                  + (f" and {SOURCE_ARM}" if any(l.name == "upper_arm" for l in spec.links) else "")
-                  + " and the literature tables in iid_pin/builders/jumper.py. Do not edit by hand: rerun the script.")
-    out = ['<?xml version="1.0"?>', f"<!-- {header} -->", f'<robot name="{spec.name}">']
-    if spec.reference_height is not None:
-        out.append(f'  <iid_reference height="{_f(spec.reference_height)}" mass="{_f(spec.reference_mass)}"'
-                   ' source="height: mean landmark height / Winter 2009 Fig. 4.1 ratio; mass: sum of link masses"/>')
-    for note in spec.notes:
-        out.append(f"  <!-- {note} -->")
-    for link in spec.links:
-        if link.mass == 0.0 and not link.visuals:
-            out.append(f'  <link name="{link.name}"/>')
-            continue
-        out.append(f'  <link name="{link.name}">')
-        if link.note or link.mass != 0.0:
-            out.append(f"    <!-- {link.note} -->")
-        if link.mass != 0.0:
-            i = link.inertia
-            out += [
-                "    <inertial>",
-                f'      <origin xyz="{_v(link.com)}" rpy="0 0 0"/>',
-                f'      <mass value="{_f(link.mass)}"/>',
-                f'      <inertia ixx="{_f(i[0, 0])}" ixy="{_f(i[0, 1])}" ixz="{_f(i[0, 2])}" iyy="{_f(i[1, 1])}" '
-                f'iyz="{_f(i[1, 2])}" izz="{_f(i[2, 2])}"/>',
-                "    </inertial>",
-            ]
-        out += _visual_lines(link.visuals)
-        out.append("  </link>")
-    for j in spec.joints:
-        out.append(f'  <joint name="{j.name}" type="{j.kind}">')
-        if j.note:
-            out.append(f"    <!-- {j.note} -->")
-        out += [f'    <parent link="{j.parent}"/>', f'    <child link="{j.child}"/>',
-                f'    <origin xyz="{_v(j.origin)}" rpy="{_v(j.rpy)}"/>']
-        if j.kind != "fixed":
-            out += [f'    <axis xyz="{_v(j.axis)}"/>',
-                    f'    <limit lower="{_f(j.lower)}" upper="{_f(j.upper)}" effort="0" velocity="0"/>']
-        out.append("  </joint>")
-    out.append("  <!-- Muscles (iid_pin extension, ignored by URDF parsers): SI units; points in link frames. -->")
-    out.append("  <muscles>")
-    for m in spec.muscles:
-        out.append(
-            f'    <muscle name="{m.name}" max_isometric_force="{_f(m.max_isometric_force)}" '
-            f'optimal_fiber_length="{_f(m.optimal_fiber_length)}" tendon_slack_length="{_f(m.tendon_slack_length)}" '
-            f'pennation_angle="{_f(m.pennation_angle)}" max_contraction_velocity="{_f(m.max_contraction_velocity)}" '
-            f'source={quoteattr(m.source)} path_note={quoteattr(m.path_note)}>'
-        )
-        for pt in m.points:
-            out.append(f'      <point link="{pt.link}" xyz="{_v(pt.position)}"/>')
-        out.append("    </muscle>")
-    out.append("  </muscles>")
-    if spec.opensim is not None:
-        out.append("  <!-- Where joints, links and muscles are in the source OpenSim model (iid_pin extension, "
-                   "read by iid-pin export; docs/opensim.md). -->")
-        out += opensim_map_lines(spec.opensim)
-    out += ["</robot>", ""]
-    return "\n".join(out)
-
-
 def build_urdf(gait_path, arm_path=None, with_arms: bool = False, height: float | None = None,
                mass: float | None = None, urdf_dir: str | Path | None = None) -> str:
     """URDF text of SVJ/SVJA, scaled to (height m, mass kg) if given (None: the OpenSim model's size).
@@ -703,4 +401,6 @@ def build_urdf(gait_path, arm_path=None, with_arms: bool = False, height: float 
         rel = os.path.relpath(os.path.abspath(gait_path), os.path.abspath(urdf_dir))
         spec = replace(spec, opensim=replace(spec.opensim, file=Path(rel).as_posix()))
     factors = scale_factors(spec.reference_height, spec.reference_mass, height, mass)
-    return spec_to_urdf(scale_spec(spec, factors))
+    header = (f"Generated by scripts/build_models.py from {SOURCE_GAIT}" + (f" and {SOURCE_ARM}" if with_arms else "")
+              + " and the literature tables in iid_pin/builders/jumper.py. Do not edit by hand: rerun the script.")
+    return spec_to_urdf(scale_spec(spec, factors), header)

@@ -88,27 +88,66 @@ def sampled_opensim_lengths(model: OsimModel, samplings: dict, timeout: float = 
     return {name: out["lengths"][rows[name], k] for k, name in enumerate(samplings)}, out["version"]
 
 
-def compare_with_opensim(osim_path: str | Path, urdf_path: str | Path, timeout: float = 600.0) -> tuple[list, str]:
-    """([MuscleError per URDF muscle that the .osim has], OpenSim's version)."""
+def _our_lengths(model: OsimModel, urdf_path: str | Path) -> tuple[dict, dict]:
+    """({muscle: its Sampling}, {muscle: the URDF's lengths at the Sampling's postures()}) of the URDF's muscles
+    that the .osim has."""
     from iid_pin.model.loading import load_human
 
-    model = parse_osim(osim_path)
     dependent = dependent_coordinates(model)
     human = load_human(urdf_path)
     muscles = [m for m in human.muscles if m.name in model.muscles]
     samplings = {m.name: muscle_sampling(model, model.muscles[m.name], dependent) for m in muscles}
-    theirs, version = sampled_opensim_lengths(model, samplings, timeout)
     postures, rows = union_postures(samplings)
     poses = urdf_link_poses(human.pin_model, [complete_posture(p, human.couplers) for p in postures])
+    lengths = {m.name: fixed_path_lengths([p.link for p in m.points], np.array([p.position for p in m.points]),
+                                          {link: poses[link][rows[m.name]] for link in {p.link for p in m.points}})
+               for m in muscles}
+    return samplings, lengths
+
+
+def sampled_urdf_lengths(osim_path: str | Path, urdf_path: str | Path) -> dict:
+    """{muscle: the URDF's lengths (m) at its muscle_sampling postures (lengths, then the differences' steps)}
+    for the URDF's muscles that the .osim has (no OpenSim needed): two fits of one path compared by what they
+    give, not by their points (a fit's points may move along a direction that leaves the lengths unchanged)."""
+    return _our_lengths(parse_osim(osim_path), urdf_path)[1]
+
+
+def fresh_import_differences(imported, urdf_path: str | Path, muscles: bool = True, length_tol: float = 5e-5) -> list[str]:
+    """Where the bundled ``urdf_path`` differs from a fresh import ``imported`` (an ImportedModel) of its .osim:
+    by value (iid_pin.model.urdf_compare, numbers within 1e-9, comments not compared), the muscle points by
+    the lengths they give at the fit postures, within ``length_tol`` m (a wrap fit's points can move along
+    directions that leave its lengths unchanged, so a rebuild on another CPU may move them by millimetres).
+    ``muscles`` False: the muscles are not compared (no OpenSim to fit the wraps)."""
+    import tempfile
+
+    from iid_pin.model.urdf_compare import urdf_differences
+    from iid_pin.opensim.importer import urdf_text
+
+    urdf_path = Path(urdf_path)
+    out = urdf_differences(urdf_text(imported, urdf_path), urdf_path.read_text(), abs_=1e-9, comments=False,
+                           skip=("point",) if muscles else ("muscles",))
+    if muscles and not out:
+        with tempfile.TemporaryDirectory() as tmp:
+            fresh = Path(tmp) / urdf_path.name
+            fresh.write_text(urdf_text(imported, fresh))
+            ours, bundled = (sampled_urdf_lengths(imported.source, u) for u in (fresh, urdf_path))
+        out += [f"muscle {m}: lengths differ by {np.abs(ours[m] - bundled[m]).max():.3g} m" for m in ours
+                if np.abs(ours[m] - bundled[m]).max() > length_tol]
+    return out
+
+
+def compare_with_opensim(osim_path: str | Path, urdf_path: str | Path, timeout: float = 600.0) -> tuple[list, str]:
+    """([MuscleError per URDF muscle that the .osim has], OpenSim's version)."""
+    model = parse_osim(osim_path)
+    samplings, ours = _our_lengths(model, urdf_path)
+    theirs, version = sampled_opensim_lengths(model, samplings, timeout)
     errors = []
-    for m in muscles:
-        s, r = samplings[m.name], rows[m.name]
-        ours_l, ours_r = s.split(fixed_path_lengths([p.link for p in m.points], np.array([p.position for p in m.points]),
-                                                    {link: poses[link][r] for link in {p.link for p in m.points}}))
-        ref_l, ref_r = s.split(theirs[m.name])
+    for name, s in samplings.items():
+        ours_l, ours_r = s.split(ours[name])
+        ref_l, ref_r = s.split(theirs[name])
         d = ours_l - ref_l
         errors.append(MuscleError(
-            m.name, s.coordinates, len(s.base), float(np.sqrt(np.mean(d**2))), float(np.abs(d).max()),
+            name, s.coordinates, len(s.base), float(np.sqrt(np.mean(d**2))), float(np.abs(d).max()),
             tuple(float(np.sqrt(np.mean((ours_r[:, j] - ref_r[:, j]) ** 2))) for j in range(len(s.coordinates))),
             tuple(float(np.sqrt(np.mean(ref_r[:, j] ** 2))) for j in range(len(s.coordinates))),
             tuple(int(np.sum((np.abs(ref_r[:, j]) > SIGNIFICANT) & (np.sign(ours_r[:, j]) != np.sign(ref_r[:, j]))))

@@ -304,13 +304,13 @@ def urdf_chain(joint: OsimJoint, elements: list, ranges: dict, used: set) -> tup
         if child != joint.child:
             links.append(TreeLink(child, note=f"frame of OpenSim joint {joint.name} after {coordinate}"))
         lo, hi = ranges[coordinate]
-        joints.append(TreeJoint(coordinate, kind, parent, child, to_ours(pending), C @ axis, lo, hi,
-                                note=f"OpenSim {joint.type} {joint.name}, coordinate {coordinate}"))
+        joints.append(TreeJoint.from_pose(coordinate, kind, parent, child, to_ours(pending), axis=C @ axis,
+                                          lower=lo, upper=hi, note=f"OpenSim {joint.type} {joint.name}, coordinate {coordinate}"))
         parent, pending = child, np.eye(4)
     if parent != joint.child:
         name = joint.name if not moving else f"{joint.name}_offset"
-        joints.append(TreeJoint(_unique(name, used), "fixed", parent, joint.child, to_ours(pending),
-                                note=f"OpenSim {joint.type} {joint.name}" + (" (child frame)" if moving else "")))
+        joints.append(TreeJoint.from_pose(_unique(name, used), "fixed", parent, joint.child, to_ours(pending),
+                                          note=f"OpenSim {joint.type} {joint.name}" + (" (child frame)" if moving else "")))
     return links, joints
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from iid_pin.base.errors import UserError
+from iid_pin.model.urdf_tree import number, numbers
 
 #: Root joint types the exporter turns into coordinates.
 ROOT_TYPES = ("PlanarJoint",)
@@ -122,30 +123,23 @@ class OpenSimMap:
         raise UserError(f"no <body path={path!r}> in the <opensim> map", key="opensim")
 
 
-def _num(x: float) -> str:
-    s = f"{float(x):.12g}"
-    return "0" if s in ("-0", "0") else s
-
-
-def _vec(v) -> str:
-    return " ".join(_num(x) for x in np.ravel(v))
 
 
 def opensim_map_lines(m: OpenSimMap, indent: str = "  ") -> list[str]:
     """The ``<opensim>`` element as URDF lines (deterministic)."""
-    out = [f'{indent}<opensim model="{m.model}" file="{m.file}" rotation="{_vec(m.rotation)}" '
-           f'length_scale="{_num(m.length_scale)}">']
+    out = [f'{indent}<opensim model="{m.model}" file="{m.file}" rotation="{numbers(m.rotation)}" '
+           f'length_scale="{number(m.length_scale)}">']
     i = indent * 2
     if m.root is not None:
         r = m.root
         out.append(f'{i}<root joint="{r.joint}" type="{r.type}" body="{r.body}" coordinates="{" ".join(r.coordinates)}" '
-                   f'parent_xyz="{_vec(r.parent_xyz)}" child_xyz="{_vec(r.child_xyz)}"/>')
-    out += [f'{i}<body path="{b.path}" link="{b.link}" xyz="{_vec(b.xyz)}" load_share="{_num(b.load_share)}"/>'
+                   f'parent_xyz="{numbers(r.parent_xyz)}" child_xyz="{numbers(r.child_xyz)}"/>')
+    out += [f'{i}<body path="{b.path}" link="{b.link}" xyz="{numbers(b.xyz)}" load_share="{number(b.load_share)}"/>'
             for b in m.bodies]
-    out += [f'{i}<coordinate joint="{c.joint}" path="{c.path}" scale="{_num(c.scale)}" offset="{_num(c.offset)}"/>'
+    out += [f'{i}<coordinate joint="{c.joint}" path="{c.path}" scale="{number(c.scale)}" offset="{number(c.offset)}"/>'
             for c in m.coordinates]
     out += [f'{i}<muscle name="{c.name}" path="{c.path}" type="{c.type}"/>' for c in m.muscles]
-    out += [f'{i}<actuator path="{a.path}" joint="{a.joint}" optimal_force="{_num(a.optimal_force)}"/>'
+    out += [f'{i}<actuator path="{a.path}" joint="{a.joint}" optimal_force="{number(a.optimal_force)}"/>'
             for a in m.actuators]
     return out + [f"{indent}</opensim>"]
 
