@@ -13,43 +13,33 @@ adds Moco on the .osim made like our model, with iid_pin's gap and speed-up agai
 """
 
 import argparse
-import os
 import sys
-from pathlib import Path
 
-from iid_pin.studies.bench_moco import run_variant, table
 from iid_pin.base.errors import UserError
+from iid_pin.studies.bench_moco import SHORT_NAMES, machine_load, run_bench, table
 
-if __name__ == "__main__":
+
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mesh", type=int, nargs="+", default=[50], help="mesh intervals (default 50)")
-    parser.add_argument("--variant", choices=["dynamics", "activations", "knee", "patella"], nargs="+", default=["dynamics", "activations"])
+    parser.add_argument("--variant", choices=list(SHORT_NAMES), nargs="+", default=["dynamics", "activations"])
     parser.add_argument("-o", "--out", default="results/bench_moco", help="folder for results and logs")
     parser.add_argument("--threads", type=int, default=2, help="Moco's threads (default 2)")
     parser.add_argument("--on-our-model", action="store_true",
                         help="also solve Moco on an .osim made like our model (our muscle paths and knee)")
     parser.add_argument("--moco", choices=["solve", "reuse", "skip"], default="solve",
                         help="solve Moco's problems (default), reuse the solves found in the folder, or skip them")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     try:
-        import importlib.util
-        if importlib.util.find_spec("opensim") is None:
-            raise UserError("needs opensim (pip install opensim)")
-        if any(n < 2 for n in args.mesh):
-            raise UserError("must be >= 2", key="--mesh")
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        names = {"dynamics": "activation dynamics", "activations": "activations as controls",
-                 "knee": "activation dynamics, moving knee", "patella": "activation dynamics, moving knee and patella"}
-        rows = []
-        for variant in args.variant:
-            for mesh in args.mesh:
-                rows += run_variant(names[variant], mesh, out.resolve(), args.threads, args.moco,
-                                     on_our_model=args.on_our_model)
+        rows = run_bench(args.variant, args.mesh, args.out, args.threads, args.moco, args.on_our_model)
     except UserError as exc:
         print(f"bench_moco: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+        return 2
     print()
     print(table(rows))
-    print(f"\nload: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} (1, 5, 15 min), "
-          f"{os.cpu_count()} cores")
+    print(f"\n{machine_load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -6,50 +6,25 @@ points, and the highest COM over the toe at several knee angles (iid_pin/validat
 docs/mesh_convergence.md, Take-off posture)."""
 
 import argparse
-import math
+import sys
 
-import numpy as np
-
-from iid_pin.io.hdf5 import read_result
-from iid_pin.model.loading import load_human
-from iid_pin.validation.takeoff import balanced_height, com_split, muscle_state
+from iid_pin.base.errors import UserError
+from iid_pin.studies.takeoff_posture import KNEES_DEG, posture_report
 
 
-def main() -> None:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("result")
     parser.add_argument("--last", type=int, default=8, help="points before take-off to split")
-    parser.add_argument("--knees", type=float, nargs="*", default=[0.0, -10.0, -25.0, -35.0], help="deg")
-    args = parser.parse_args()
-    result = read_result(args.result)
-    human = load_human(result.model_path)
-    names = list(result.joint_names)
-    print("take-off (deg):", {n: round(math.degrees(x), 1) for n, x in zip(names, result.q[-1])})
-    print("\n| muscle | l/l_opt | f_L | v/(v_max l_opt) | f_V | activation |\n|---|---:|---:|---:|---:|---:|")
-    for row in muscle_state(result, human):
-        act = "" if row["activation"] is None else f"{row['activation']:.2f}"
-        print(f"| {row['muscle']} | {row['l_norm']:.2f} | {row['f_L']:.2f} | {row['v_norm']:+.2f} | "
-              f"{row['f_V']:.2f} | {act} |")
-    model = human.pin_model
-    split = com_split(model, result.q[-1], result.v[-1], result.a[-1])
-    print("\nat take-off, per joint: dz_COM/dq (m/rad), share of v_z (m/s)")
-    for n, lev, share in zip(names, split["leverage"], split["velocity_share"]):
-        if abs(share) > 1e-9:
-            print(f"  {n:17s} {lev:+.4f}  {share:+.2f}")
-    print("\n| t s | F_z/BW | v_z m/s | J_z a m/s² | J̇_z v m/s² |\n|---:|---:|---:|---:|---:|")
-    weight = -float(np.sum([i.mass for i in model.inertias])) * float(result.gravity[2])
-    for k in range(len(result.time) - args.last, len(result.time)):
-        s = com_split(model, result.q[k], result.v[k], result.a[k])
-        fz = float("nan") if result.contact_force is None else float(np.sum(result.contact_force[k, :, 2])) / weight
-        print(f"| {result.time[k]:.4f} | {fz:.2f} | {s['vz']:.2f} | {s['by_acceleration']:+.1f} | "
-              f"{s['by_velocity']:+.1f} |")
-    ankle = result.q[-1][names.index("ankle_angle")]
-    print("\nhighest COM over the toe (m): knee deg -> free ankle | ankle at its take-off angle")
-    for knee in args.knees:
-        free, _ = balanced_height(human, math.radians(knee))
-        held, _ = balanced_height(human, math.radians(knee), ankle)
-        print(f"  {knee:6.1f} -> {free:.4f} | {held:.4f}")
+    parser.add_argument("--knees", type=float, nargs="*", default=list(KNEES_DEG), help="deg")
+    args = parser.parse_args(argv)
+    try:
+        posture_report(args.result, args.last, args.knees)
+    except UserError as exc:
+        print(f"takeoff_posture: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,14 +1,15 @@
 """The benchmark command: several mesh sizes in one run, problem-file overrides applied to every solve; the
-scripts bench.py and mesh_convergence.py exit 2 with one message on bad input, before any solve."""
+benchmark and the mesh study (scripts bench.py and mesh_convergence.py) refuse bad input with one UserError
+before any solve, the scripts exit 2 with its message."""
 
 import os
-import runpy
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from iid_pin.base.errors import UserError
 from iid_pin.studies import bench
 from iid_pin.studies.bench import mesh_convergence, run_benchmark
 from iid_pin.cli import main
@@ -63,11 +64,14 @@ def test_fine_solve_row_counts_the_fine_mesh_alone():
 
 
 SCRIPTS = ("bench", "mesh_convergence")
+TRANSCRIPTIONS = ["trapezoidal", "hermite_simpson", "bspline"]
 
 
-def _script_main(name):
-    """The ``main(argv) -> exit code`` of scripts/<name>.py."""
-    return runpy.run_path(str(ROOT / "scripts" / f"{name}.py"))["main"]
+def _run(name, problems, intervals=50, transcriptions=TRANSCRIPTIONS, overrides=()):
+    """What scripts/<name>.py runs, with its defaults."""
+    if name == "bench":
+        return run_benchmark(problems, [intervals], transcriptions, out=lambda line: None, overrides=overrides)
+    return mesh_convergence(problems, intervals, transcriptions, overrides=overrides, out=lambda line: None)
 
 
 @pytest.fixture
@@ -90,32 +94,32 @@ def test_script_on_a_missing_problem_file_exits_2(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
-@pytest.mark.parametrize("args,words", [
-    (["--set", "forces.muscles.activatio=bound"], ["svj.toml: [forces.muscles.activatio] unknown key",
-                                                   "did you mean 'activation'", "--set forces.muscles.activatio"]),
-    (["--set", "transcription.intervals"], ["[--set transcription.intervals] expected KEY=VALUE"]),
-    (["-N", "0"], ["[--intervals] must be >= 2, got 0"]),
-    (["--transcriptions", "trapezoidl"], ["[--transcription] unknown transcription 'trapezoidl'"]),
+@pytest.mark.parametrize("kwargs,words", [
+    (dict(overrides=["forces.muscles.activatio=bound"]), ["svj.toml: [forces.muscles.activatio] unknown key",
+                                                          "did you mean 'activation'", "--set forces.muscles.activatio"]),
+    (dict(overrides=["transcription.intervals"]), ["[--set transcription.intervals] expected KEY=VALUE"]),
+    (dict(intervals=0), ["[--intervals] must be >= 2, got 0"]),
+    (dict(transcriptions=["trapezoidl"]), ["[--transcription] unknown transcription 'trapezoidl'"]),
 ])
-def test_script_bad_input_exits_2_before_any_solve(capsys, no_solve, name, args, words):
-    assert _script_main(name)([SVJ, *args]) == 2
-    captured = capsys.readouterr()
-    assert captured.err.startswith(f"{name}: error: ") and captured.err.count("\n") == 1
-    assert all(w in captured.err for w in words) and "Traceback" not in captured.err
-    assert captured.out == ""
+def test_bad_input_is_a_user_error_before_any_solve(no_solve, name, kwargs, words):
+    with pytest.raises(UserError) as info:
+        _run(name, [SVJ], **kwargs)
+    assert all(w in str(info.value) for w in words), str(info.value)
 
 
-def test_script_wrong_key_in_a_later_problem_file_stops_before_the_first_solve(tmp_path, capsys, no_solve):
+def test_wrong_key_in_a_later_problem_file_stops_before_the_first_solve(tmp_path, no_solve):
     """The second problem file's typo is found before the (valid) first one is solved."""
     bad = tmp_path / "typo.toml"
     text = (ROOT / "problems" / "svj.toml").read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
     bad.write_text(text.replace("[transcription]", "[transcription]\nintervalz = 4", 1))
     for name in SCRIPTS:
-        assert _script_main(name)([SVJ, str(bad), "-N", "4"]) == 2
-        err = capsys.readouterr().err
-        assert f"{bad}: [transcription.intervalz] unknown key" in err and "did you mean 'intervals'" in err
+        with pytest.raises(UserError) as info:
+            _run(name, [SVJ, str(bad)], intervals=4)
+        assert f"{bad}: [transcription.intervalz] unknown key" in str(info.value)
+        assert "did you mean 'intervals'" in str(info.value)
 
 
-def test_mesh_convergence_refuses_a_factor_below_1(capsys, no_solve):
-    assert _script_main("mesh_convergence")([SVJ, "-N", "4", "--factors", "1", "0"]) == 2
-    assert "[--factors] mesh factors must be whole numbers >= 1" in capsys.readouterr().err
+def test_mesh_convergence_refuses_a_factor_below_1(no_solve):
+    with pytest.raises(UserError) as info:
+        mesh_convergence([SVJ], 4, TRANSCRIPTIONS, factors=(1, 0), out=lambda line: None)
+    assert "[--factors] mesh factors must be whole numbers >= 1" in str(info.value)

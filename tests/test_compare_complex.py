@@ -10,6 +10,7 @@ import pytest
 
 from iid_pin.base.errors import UserError
 from iid_pin.problem.spec import load_problem
+from iid_pin.studies import complex_studies
 from iid_pin.studies.compare_complex import Side, Variant, compare, multistart_table, variant_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,19 +61,9 @@ def test_variant_and_multistart_tables_report_gaps_and_basins():
     assert lines[-1] == "| failed | 1 | – |"
 
 
-def _compare_script():
-    """scripts/compare_complex.py as a module (its __main__ block not run)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("compare_complex_script", ROOT / "scripts" / "compare_complex.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_global_study_settings_are_valid_problem_overrides():
     """Every --global-study row loads on the max-max file as a feasible_random start in a box around x0."""
-    script = _compare_script()
+    script = complex_studies
     for label, extra in script.GLOBAL_STUDY.items():
         o = load_problem(ROOT / script.PROBLEMS[1], overrides=[*script.STUDY_SETTINGS, *extra]).outer
         assert o.initial == "feasible_random" and o.initial_scatter < 1 and o.time_limit > 0, label
@@ -82,7 +73,7 @@ def test_global_study_settings_are_valid_problem_overrides():
 def test_continuation_starts_the_max_max_complex_from_the_p2_design(monkeypatch):
     """--global-study's continuation: stage 2 (max-max) has stage 1's (p = q = 2) best design as its first
     vertex, and the total counts both stages' evaluations and wall times."""
-    script = _compare_script()
+    script = complex_studies
     design = {"M_DPtop": 4.5, "alpha_M": -2.4, "pedal_angle_r_A1": 0.49, "pedal_angle_r_A2": 0.1,
               "pedal_angle_r_A3": 0.01, "pedal_angle_r_B2": -0.55, "pedal_angle_r_B3": -0.11}
     seen = []

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -86,12 +84,6 @@ def test_build_models_writes_every_model(tmp_path):
             assert f'file="{here}"' in text
             text = text.replace(f'file="{here}"', 'file="sources/2D_gait.osim"')
         assert urdf_differences(text, (URDF / f"{name}.urdf").read_text(), abs_=1e-9) == [], name
-
-
-def test_build_script_runs():
-    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_models.py"), "--help"], capture_output=True,
-                         text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert run.returncode == 0 and "--rider-height" in run.stdout
 
 
 def test_masses_sum_to_the_osim_total(svj, svja):

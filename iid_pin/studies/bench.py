@@ -103,3 +103,21 @@ def mesh_convergence(problems=None, intervals: int = 50, transcriptions=("trapez
                 f"| {current[0]:.4f} | {change[0]} | {current[1]:.4f} | {change[1]} | {row['knee_takeoff_deg']:.1f} "
                 f"| {row['status']} |")
     return rows
+
+
+def per_iteration(problem, intervals=(50, 100, 200, 400), overrides=(), out=print) -> list[dict]:
+    """The fine solve's cost per IPOPT iteration (fine_solve_row) at each mesh, a table through ``out``, and the
+    least-squares exponent of ms/iteration over N when there are several meshes (docs/formulation.md, Solver)."""
+    import numpy as np
+
+    rows = []
+    out(f"{'N':>5} {'vars':>6} {'iter':>5} {'ms/iter':>8} {'cpu ms':>7} {'objective':>11} {'load':>5} status")
+    for n in intervals:
+        row = fine_solve_row(problem, n, overrides)
+        rows.append(row)
+        out(f"{n:>5} {row['variables']:>6} {row['iterations']:>5} {row['wall_ms']:>8.1f} {row['cpu_ms']:>7.1f} "
+            f"{row['objective']:>11.6f} {row['load']:>5.1f} {row['status']}")
+    if len(rows) > 1:
+        slope = np.polyfit(np.log([r["N"] for r in rows]), np.log([r["wall_ms"] for r in rows]), 1)[0]
+        out(f"exponent of ms/iteration over N: {slope:.2f}")
+    return rows

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from iid_pin.base.errors import UserError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
 URDF = ROOT / "urdf" / "squat_to_stand.urdf"
 OUR_MODEL = "Moco, our model"   # the tool of Moco's row on the .osim made like ours
@@ -169,3 +169,34 @@ def table(rows: list[Row]) -> str:
         lines.append(f"| {r.variant} | {r.mesh} | {r.tool} | {wall} | {ipopt} | {r.iterations} | {r.objective:.6f} | "
                      f"{r.moco_objective:.6f} | {gap} | {speed} | {r.status} |")
     return "\n".join(lines)
+
+
+#: the variants by their short names (scripts/bench_moco.py --variant)
+SHORT_NAMES = {"dynamics": "activation dynamics", "activations": "activations as controls",
+            "knee": "activation dynamics, moving knee", "patella": "activation dynamics, moving knee and patella"}
+
+
+def run_bench(variants=("dynamics", "activations"), meshes=(50,), out_dir: str | Path = "results/bench_moco",
+              threads: int = 2, moco_solve: str = "solve", on_our_model: bool = False, out=print) -> list[Row]:
+    """run_variant for every variant (SHORT_NAMES) and mesh, one after the other, results and logs in
+    ``out_dir``; UserError before any solve when opensim is missing or a mesh is below 2."""
+    import importlib.util
+
+    if importlib.util.find_spec("opensim") is None:
+        raise UserError("needs opensim (pip install opensim)")
+    if any(n < 2 for n in meshes):
+        raise UserError("must be >= 2", key="--mesh")
+    unknown = [v for v in variants if v not in SHORT_NAMES]
+    if unknown:
+        raise UserError(f"unknown variant {unknown[0]!r} (choose {', '.join(SHORT_NAMES)})", key="--variant")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [row for variant in variants for mesh in meshes
+            for row in run_variant(SHORT_NAMES[variant], mesh, out_dir.resolve(), threads, moco_solve, out=out,
+                                   on_our_model=on_our_model)]
+
+
+def machine_load() -> str:
+    """The load averages and core count, for the table's footnote."""
+    one, five, fifteen = os.getloadavg()
+    return f"load: {one:.2f} {five:.2f} {fifteen:.2f} (1, 5, 15 min), {os.cpu_count()} cores"

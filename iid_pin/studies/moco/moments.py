@@ -14,7 +14,7 @@ import numpy as np
 from iid_pin.base.errors import UserError
 from iid_pin.io.sto import read_sto
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def opensim_muscles(osim_path, states: list, timeout: float = 600.0) -> dict:
@@ -89,3 +89,40 @@ def states_from_solution(path, coordinate_paths: dict, muscles: list, coupled: d
             q[name], u[name] = scale * q[of], scale * u[of]
         states.append({"q": q, "u": u, "a": {m: float(activation[m][k]) for m in muscles}})
     return table.time, states
+
+
+SQUAT_URDF = ROOT / "urdf" / "squat_to_stand.urdf"
+SQUAT_OSIM = ROOT / "urdf" / "sources" / "squatToStand_3dof9musc.osim"
+SQUAT_COORDINATES = {"knee_angle_r": "/jointset/knee_r/knee_angle_r", "ankle_angle_r": "/jointset/ankle_r/ankle_angle_r",
+                     "hip_flexion_r": "/jointset/hip_r/hip_flexion_r"}
+SQUAT_COUPLED = {"knee_angle_r_beta": ("knee_angle_r", -1.0)}
+
+
+def moment_table(solution, every: int = 10, urdf=SQUAT_URDF, out=print) -> None:
+    """Muscle joint moments along a Moco squat-to-stand ``solution`` (.sto), every ``every``-th state, as a
+    Markdown table through ``out``: ours (``urdf`` with problems/squat_to_stand.toml's muscles), OpenSim's on
+    the original .osim and OpenSim's on the .osim with our paths (scripts/moco_moments.py). Needs opensim."""
+    import tempfile
+    from types import SimpleNamespace
+
+    from iid_pin.elements.muscles import Muscles
+    from iid_pin.model.muscles import load_muscles
+    from iid_pin.problem.spec import load_problem
+    from iid_pin.studies.moco.our_paths import hosted, write_osim_with_our_paths
+
+    urdf = Path(urdf)
+    problem = ROOT / "problems" / "squat_to_stand.toml"
+    element = Muscles.build("muscles", load_problem(problem).elements[0].settings,
+                            SimpleNamespace(muscles=load_muscles(urdf), problem_file=str(problem)), "forces.muscles")
+    names = [m.name for m in element.muscles]
+    times, states = states_from_solution(solution, SQUAT_COORDINATES, names, SQUAT_COUPLED)
+    _, ours = our_moments(element, urdf, states, list(SQUAT_COORDINATES))
+    original = opensim_moments(opensim_muscles(SQUAT_OSIM, states), names)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = write_osim_with_our_paths(SQUAT_OSIM, urdf, Path(tmp) / "our_paths.osim", hosted(urdf, "patella_r"))
+        with_ours = opensim_moments(opensim_muscles(paths, states), names)
+    out("| t s | " + " | ".join(f"{c}: ours / OpenSim / OpenSim, our paths (N m)" for c in SQUAT_COORDINATES) + " |")
+    out("|---:|" + "---:|" * len(SQUAT_COORDINATES))
+    for k in range(0, len(times), max(1, every)):
+        out(f"| {times[k]:.2f} | " + " | ".join(f"{ours[k, j]:.1f} / {original[k, j]:.1f} / {with_ours[k, j]:.1f}"
+                                               for j in range(len(SQUAT_COORDINATES))) + " |")

@@ -1,0 +1,21 @@
+"""Every study script in scripts/ is a thin command line over iid_pin.studies / iid_pin.builders: its --help
+works (the logic is tested through the package functions; scripts/crank_rotation_study.py in test_crank_study)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = sorted(p.stem for p in (ROOT / "scripts").glob("*.py") if p.stem != "crank_rotation_study")
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_script_help(name):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"), "--help"], capture_output=True,
+                          text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage:") and "Traceback" not in done.stderr
