@@ -231,7 +231,7 @@ def test_urdf_loads_with_the_osim_coordinates_as_joints(imported):
         pm = human.pin_model
         for dof in human.joint_names():
             iq = pm.joints[pm.getJointId(dof)].idx_q
-            assert (pm.lowerPositionLimit[iq], pm.upperPositionLimit[iq]) == pytest.approx(ranges[dof], abs=1e-11), dof
+            assert (pm.lowerPositionLimit[iq], pm.upperPositionLimit[iq]) == pytest.approx(ranges[dof], abs=1e-9), dof   # the file's 10 digits
         assert len(human.muscles) == len(osim.muscles), name
         # every OpenSim joint is a URDF joint or chain: welds by name, the patella's coupled joint as a fixed joint
         fixed = {j.name for j in model.joints if j.kind == "fixed"}
@@ -254,14 +254,14 @@ def test_masses_and_inertias_are_the_osim_bodies(imported):
             if b.mass == 0.0:
                 assert inertial is None
                 continue
-            assert float(inertial.find("mass").get("value")) == pytest.approx(b.mass, rel=1e-11)
+            assert float(inertial.find("mass").get("value")) == pytest.approx(b.mass, rel=1e-9)
             com = [float(v) for v in inertial.find("origin").get("xyz").split()]
-            np.testing.assert_allclose(com, C @ b.com, atol=1e-12)
+            np.testing.assert_allclose(com, C @ b.com, atol=1e-10)     # the file's 10 significant digits
             i = inertial.find("inertia")
             tensor = np.array([[i.get("ixx"), i.get("ixy"), i.get("ixz")], [i.get("ixy"), i.get("iyy"), i.get("iyz")],
                                [i.get("ixz"), i.get("iyz"), i.get("izz")]], dtype=float)
-            np.testing.assert_allclose(tensor, C @ b.inertia @ C.T, atol=1e-12, err_msg=f"{name} {b.name}")
-        assert load_human(urdf).total_mass == pytest.approx(sum(b.mass for b in osim.bodies.values()), rel=1e-12)
+            np.testing.assert_allclose(tensor, C @ b.inertia @ C.T, atol=1e-10, err_msg=f"{name} {b.name}")
+        assert load_human(urdf).total_mass == pytest.approx(sum(b.mass for b in osim.bodies.values()), rel=1e-9)
 
 
 def test_link_poses_follow_the_osim_kinematics(imported):
@@ -417,7 +417,7 @@ def test_spline_translation_of_one_of_two_rotations_kept_as_a_coupled_joint(tmp_
             if body != "ground":
                 np.testing.assert_allclose(ours[body][k][:3, :3], to_ours(pose)[:3, :3], atol=1e-12)
                 worst = max(worst, np.linalg.norm(ours[body][k][:3, 3] - to_ours(pose)[:3, 3]))
-    assert worst <= 1.01 * error + 1e-12
+    assert worst <= 1.01 * error + 1e-9
 
 
 # ------------------------------------------------------------------------------------------------
@@ -434,7 +434,7 @@ def test_muscle_parameters_equal_opensim(imported):
         for m in muscles:
             for key, value in ref[m.name].items():
                 got = getattr(m, key)
-                assert got == (pytest.approx(value, rel=1e-11) if isinstance(value, float) else value), (name, m.name, key)
+                assert got == (pytest.approx(value, rel=1e-9) if isinstance(value, float) else value), (name, m.name, key)
 
 
 def test_load_muscles_reads_and_checks_the_optional_attributes(imported, tmp_path):

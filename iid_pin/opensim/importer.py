@@ -61,6 +61,7 @@ NOT_KEPT = {
                         "DeGroote-Fregly 2016 curves",
 }
 DEFAULT_MAX_CONTRACTION_VELOCITY = 10.0   # OpenSim 4.6, all three classes
+FIT_DIGITS = 12     # significant digits of the tree the path fits run on (see import_osim)
 
 
 @dataclass(frozen=True)
@@ -242,8 +243,9 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
                  for a in model.actuators.values()]
     import pinocchio as pin
 
-    # the exact tree (all digits): the path fits must not depend on how many digits the file keeps
-    pin_model = pin.buildModelFromXML("\n".join(['<robot name="tree">', *tree_lines(links, joints, digits=17),
+    # the path fits run on the tree at FIT_DIGITS, not at the file's digits: they are ill-conditioned (a change
+    # of 1e-12 in the tree can move a fitted wrap point by millimetres), so this keeps the fits they always were
+    pin_model = pin.buildModelFromXML("\n".join(['<robot name="tree">', *tree_lines(links, joints, digits=FIT_DIGITS),
                                                  "</robot>"]))
     cache = {}
 
