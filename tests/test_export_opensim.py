@@ -493,7 +493,7 @@ def test_map_round_trips_and_scales(tmp_path):
     urdf.write_text("<robot name='m'>\n" + "\n".join(opensim_map_lines(osim.scaled(2.0))) + "\n</robot>\n")
     back = read_opensim_map(urdf)
     assert back.length_scale == 2.0 and back.coordinates == osim.coordinates and back.muscles == osim.muscles
-    np.testing.assert_allclose(back.body("/bodyset/toes_r").xyz, 2 * osim.body("/bodyset/toes_r").xyz, rtol=1e-11)
+    np.testing.assert_allclose(back.body("/bodyset/toes_r").xyz, 2 * osim.body("/bodyset/toes_r").xyz, rtol=1e-9)   # the file's 10 digits
 
 
 @pytest.mark.parametrize("change,key,words", [
