@@ -1,6 +1,6 @@
 """Exact forward kinematics of a parsed OpenSim model (iid_pin.opensim.reader), in numpy: OpenSim is not needed.
 
-Conventions (OpenSim 4 / Simbody, checked against OpenSim in tests/test_import_osim.py): an offset frame's
+Conventions (OpenSim 4 / Simbody, checked against OpenSim in tests/opensim/test_import_osim.py): an offset frame's
 ``orientation`` is a body-fixed x-y-z sequence; a joint moves its child frame M in its parent frame F by
 X_FM(q); the body follows as X_PB = X_PF X_FM X_BM^-1. PinJoint: rotation about F's z. PlanarJoint
 (coordinates rotation, x, y): translation along F's x and y, then rotation about z. CustomJoint: the

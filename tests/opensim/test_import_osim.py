@@ -236,7 +236,7 @@ def test_urdf_loads_with_the_osim_coordinates_as_joints(imported):
         pm = human.pin_model
         for dof in human.joint_names():
             iq = pm.joints[pm.getJointId(dof)].idx_q
-            assert (pm.lowerPositionLimit[iq], pm.upperPositionLimit[iq]) == pytest.approx(ranges[dof], abs=1e-11), dof
+            assert (pm.lowerPositionLimit[iq], pm.upperPositionLimit[iq]) == pytest.approx(ranges[dof], abs=1e-9), dof   # the file's 10 digits
         assert len(human.muscles) == len(osim.muscles), name
         # every OpenSim joint is a URDF joint or chain: welds by name, the patella's coupled joint as a fixed joint
         fixed = {j.name for j in model.joints if j.kind == "fixed"}
@@ -260,14 +260,14 @@ def test_masses_and_inertias_are_the_osim_bodies(imported):
             if b.mass == 0.0:
                 assert inertial is None
                 continue
-            assert float(inertial.find("mass").get("value")) == pytest.approx(b.mass, rel=1e-11)
+            assert float(inertial.find("mass").get("value")) == pytest.approx(b.mass, rel=1e-9)
             com = [float(v) for v in inertial.find("origin").get("xyz").split()]
-            np.testing.assert_allclose(com, C @ b.com, atol=1e-12)
+            np.testing.assert_allclose(com, C @ b.com, atol=1e-10)     # the file's 10 significant digits
             i = inertial.find("inertia")
             tensor = np.array([[i.get("ixx"), i.get("ixy"), i.get("ixz")], [i.get("ixy"), i.get("iyy"), i.get("iyz")],
                                [i.get("ixz"), i.get("iyz"), i.get("izz")]], dtype=float)
-            np.testing.assert_allclose(tensor, C @ b.inertia @ C.T, atol=1e-12, err_msg=f"{name} {b.name}")
-        assert load_human(urdf).total_mass == pytest.approx(sum(b.mass for b in osim.bodies.values()), rel=1e-12)
+            np.testing.assert_allclose(tensor, C @ b.inertia @ C.T, atol=1e-10, err_msg=f"{name} {b.name}")
+        assert load_human(urdf).total_mass == pytest.approx(sum(b.mass for b in osim.bodies.values()), rel=1e-9)
 
 
 @pytest.mark.slow
@@ -426,7 +426,7 @@ def test_spline_translation_of_one_of_two_rotations_kept_as_a_coupled_joint(tmp_
             if body != "ground":
                 np.testing.assert_allclose(ours[body][k][:3, :3], to_ours(pose)[:3, :3], atol=1e-12)
                 worst = max(worst, np.linalg.norm(ours[body][k][:3, 3] - to_ours(pose)[:3, 3]))
-    assert worst <= 1.01 * error + 1e-12
+    assert worst <= 1.01 * error + 1e-9
 
 
 # ------------------------------------------------------------------------------------------------
@@ -444,7 +444,7 @@ def test_muscle_parameters_equal_opensim(imported):
         for m in muscles:
             for key, value in ref[m.name].items():
                 got = getattr(m, key)
-                assert got == (pytest.approx(value, rel=1e-11) if isinstance(value, float) else value), (name, m.name, key)
+                assert got == (pytest.approx(value, rel=1e-9) if isinstance(value, float) else value), (name, m.name, key)
 
 
 @pytest.mark.slow
@@ -585,31 +585,15 @@ def test_opensim_map_names_every_coordinate(imported):
 @pytest.mark.slow
 def test_bundled_squat_to_stand_is_a_fresh_import():
     """urdf/squat_to_stand.urdf = `iid-pin import-osim urdf/sources/squatToStand_3dof9musc.osim -o
-    urdf/squat_to_stand.urdf --fit-wraps`: every element line the same, the muscle points within 1e-9 m (fitted
-    to OpenSim's lengths); without opensim, the links and joints."""
-    import re
+    urdf/squat_to_stand.urdf --fit-wraps` by value (iid_pin.opensim.check.fresh_import_differences); without
+    opensim, the links and joints."""
+    from iid_pin.opensim.check import fresh_import_differences, opensim_available
+    from iid_pin.opensim.importer import import_osim
 
-    from iid_pin.opensim.check import opensim_available
-    from iid_pin.opensim.importer import import_osim, urdf_text
-
-    urdf = ROOT / "urdf" / "squat_to_stand.urdf"
     fit = opensim_available()
-    fresh = urdf_text(import_osim(SOURCES / "squatToStand_3dof9musc.osim", fit_wraps=fit), urdf).splitlines()
-    bundled = urdf.read_text().splitlines()
-    if not fit:
-        def cut(lines):
-            return lines[:next(i for i, line in enumerate(lines) if "<muscles>" in line)]
+    imported = import_osim(SOURCES / "squatToStand_3dof9musc.osim", fit_wraps=fit)
+    assert fresh_import_differences(imported, ROOT / "urdf" / "squat_to_stand.urdf", muscles=fit) == []
 
-        fresh, bundled = cut(fresh), cut(bundled)
-    assert len(fresh) == len(bundled)
-    for a, b in zip(fresh, bundled):
-        if "<!--" in a:
-            continue
-        if "<point " in a:
-            xa, xb = (np.array(re.search(r'xyz="([^"]+)"', line).group(1).split(), dtype=float) for line in (a, b))
-            assert a.split("xyz")[0] == b.split("xyz")[0] and np.abs(xa - xb).max() < 1e-9, (a, b)
-        else:
-            assert a == b
 
 
 # ------------------------------------------------------------------------------------------------
