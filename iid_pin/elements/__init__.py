@@ -7,6 +7,7 @@ from iid_pin.elements.loop_closure import LoopClosure
 from iid_pin.elements.muscles import Muscles
 from iid_pin.elements.point_contact import PointContact
 from iid_pin.elements.reserve import Reserve
+from iid_pin.elements.sphere_contact import SphereContactElement
 
 # each: read(table) -> settings at load time; build(name, settings, ModelContext, key) once the model is known
 ELEMENTS = {
@@ -17,4 +18,5 @@ ELEMENTS = {
     "point_contact": PointContact,
     "external_load": ExternalLoad,
     "coordinate_coupler": CoordinateCoupler,
+    "sphere_contact": SphereContactElement,
 }

@@ -21,6 +21,7 @@ class ModelContext:
     q_reference: np.ndarray      # the posture of fixed coordinates (others 0): support geometry is read here
     problem_file: Path
     couplers: tuple = ()         # the URDF's couplers (iid_pin.model.couplers.Coupler)
+    contacts: tuple = ()         # the URDF's contact spheres (iid_pin.model.contacts.SphereContact)
 
     def joint_index(self, name, key: str) -> int:
         """Index of a coordinate, or a UserError naming the problem-file key."""

@@ -12,6 +12,7 @@ import pinocchio as pin
 
 from iid_pin.base.errors import UserError
 from iid_pin.model.anthropometry import ScaleFactors, scale_factors
+from iid_pin.model.contacts import load_contacts
 from iid_pin.model.couplers import load_couplers
 from iid_pin.model.muscles import Muscle, PathPoint, load_muscles
 
@@ -27,6 +28,7 @@ class HumanModel:
     subject: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)  # {"height": m, "mass": kg} of the URDF as written
     couplers: tuple = ()  # iid_pin.model.couplers.Coupler of the URDF's <couplers>
+    contacts: tuple = ()  # iid_pin.model.contacts.SphereContact of the URDF's <contacts>
 
     def joint_names(self) -> list[str]:
         """Names of the joints (each 1 DOF here), in velocity-vector order."""
@@ -117,6 +119,7 @@ def load_human(urdf_path: str | Path, subject_height: float | None = None,
         raise UserError(f"Pinocchio cannot read this URDF: {exc}", file=path) from exc
     muscles = tuple(load_muscles(path, model))
     couplers = load_couplers(root, path, list(model.names)[1:])
+    contacts = load_contacts(root, path, {f.name for f in model.frames if f.type == pin.FrameType.BODY})
     reference = _reference(root, path)
     subject = {}
     if subject_height is not None or subject_mass is not None:
@@ -127,9 +130,10 @@ def load_human(urdf_path: str | Path, subject_height: float | None = None,
         model = scale_pin_model(model, factors)
         muscles = tuple(scale_muscle(m, factors) for m in muscles)
         couplers = tuple(c.scaled(factors.length) if _prismatic(model, c.joint) else c for c in couplers)
+        contacts = tuple(c.scaled(factors.length) for c in contacts)
         subject = {"height": float(reference["height"] * factors.length), "mass": float(reference["mass"] * factors.mass)}
     return HumanModel(pin_model=model, muscles=muscles, urdf_path=path, urdf_sha256=hashlib.sha256(raw).hexdigest(),
-                      subject=subject, reference=reference, couplers=couplers)
+                      subject=subject, reference=reference, couplers=couplers, contacts=contacts)
 
 
 def _prismatic(model: pin.Model, joint: str) -> bool:

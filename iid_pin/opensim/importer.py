@@ -18,8 +18,10 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from iid_pin.base.errors import UserError
+from iid_pin.model.contacts import contact_lines
 from iid_pin.model.couplers import complete_posture, coupler_lines
 from iid_pin.model.muscles import OPTIONAL, Muscle
+from iid_pin.opensim.contacts import osim_contacts
 from iid_pin.opensim.reader import OsimModel, OsimMuscle, parse_osim
 from iid_pin.opensim.mapping import MappedActuator, MappedBody, MappedCoordinate, MappedMuscle, OpenSimMap, opensim_map_lines
 from iid_pin.opensim.joints import (C, COUPLED_MODES, SUPPORTED, coupled_attachment, coupled_body_elements,
@@ -78,6 +80,7 @@ class ImportedModel:
     left_out: tuple
     opensim: OpenSimMap
     couplers: tuple = ()     # iid_pin.model.couplers.Coupler: coupled translations kept as joints
+    contacts: tuple = ()     # iid_pin.model.contacts.SphereContact: the SmoothSphereHalfSpaceForces
 
     @property
     def dofs(self) -> list:
@@ -280,8 +283,10 @@ def import_osim(path: str | Path, skip_unknown: bool = False, fit_wraps: bool = 
             approximations.append((f"muscle {om.name}", fit))
     for kind in sorted({m.type for m in supported} & set(NOT_KEPT)):
         approximations.append((kind, NOT_KEPT[kind]))
-    return ImportedModel(model.name, str(path), tuple(links), tuple(joints), tuple(muscles), tuple(approximations),
-                         tuple(left_out), _opensim_map(model, joints, muscles, dependent), tuple(couplers))
+    contacts, contact_notes, contacts_left_out = osim_contacts(model)
+    return ImportedModel(model.name, str(path), tuple(links), tuple(joints), tuple(muscles),
+                         tuple(approximations + contact_notes), tuple(left_out + contacts_left_out),
+                         _opensim_map(model, joints, muscles, dependent), tuple(couplers), contacts)
 
 
 def _rule_text(rule) -> str:
@@ -326,6 +331,7 @@ def urdf_text(imported: ImportedModel, urdf_path: str | Path | None = None) -> s
     if imported.couplers:
         out.append(f"  {comment('Coupled joints (iid_pin extension): joint = polynomial of coordinate, powers 0, 1, ...')}")
         out += coupler_lines(imported.couplers)
+    out += contact_lines(imported.contacts)
     out.append(f"  {comment('Where joints, links and muscles are in the source OpenSim model (read by iid-pin export).')}")
     out += opensim_map_lines(osim)
     out += ["</robot>", ""]

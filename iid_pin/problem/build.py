@@ -271,7 +271,7 @@ def _supports(fixed_given: dict, model: _Model, names: list, urdf, path) -> list
 def _build_elements(specs: list, model: _Model, joints: _Joints, path) -> list:
     """The force elements of ``[forces]``, built on the model."""
     context = ModelContext(model.sym, joints.names, model.human.muscles, model.body_weight, model.g,
-                           joints.fixed_values.copy(), path, model.human.couplers)
+                           joints.fixed_values.copy(), path, model.human.couplers, model.human.contacts)
     return [ELEMENTS[e.element].build(e.name, e.settings, context, e.key) for e in specs]
 
 
