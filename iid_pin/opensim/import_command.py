@@ -60,7 +60,7 @@ def run(args, out=None) -> int:
     mass = sum(link.mass for link in imported.links)
     print(f"read      {source}: OpenSim model {imported.name}", file=out)
     print(f"wrote     {target}: {len(imported.dofs)} degrees of freedom ({', '.join(imported.dofs)}), "
-          f"{len(imported.muscles)} muscles, {mass:.4f} kg", file=out)
+          f"{len(imported.muscles)} muscles, {len(imported.contacts)} contact spheres, {mass:.4f} kg", file=out)
     print(f"approximated ({len(imported.approximations)}):", file=out)
     for subject, text_ in imported.approximations:
         print(f"  {subject}: {text_}", file=out)
