@@ -8,6 +8,7 @@ from iid_pin.elements.muscles import Muscles
 from iid_pin.elements.passive_joint import PassiveJoint
 from iid_pin.elements.point_contact import PointContact
 from iid_pin.elements.reserve import Reserve
+from iid_pin.elements.sphere_contact import SphereContactElement
 
 # each: read(table) -> settings at load time; build(name, settings, ModelContext, key) once the model is known
 ELEMENTS = {
@@ -19,4 +20,5 @@ ELEMENTS = {
     "external_load": ExternalLoad,
     "coordinate_coupler": CoordinateCoupler,
     "passive_joint": PassiveJoint,
+    "sphere_contact": SphereContactElement,
 }
