@@ -407,8 +407,8 @@ def _held_start(traj, joints: _Joints, bounds: JointBounds, initial_free: list) 
 
 def _coordinate_blocks(coordinates: list, path, names: list, model, motions: Motions, t_labels: list,
                        nodes: list) -> list:
-    """Driven combinations follow their motion, joints moved by a Fourier series stay within their limits,
-    periodic coordinates end where they start (plus ``offset``) with the same velocity."""
+    """Driven combinations follow their motion, joints moved by a Fourier series or a polynomial stay within
+    their limits, periodic coordinates end where they start (plus ``offset``) with the same velocity."""
     Q, V = motions.Q, motions.V
     blocks = []
     for c in coordinates:

@@ -1,5 +1,5 @@
 """How each coordinate moves: collocated (the problem's transcription), fixed, prescribed (an expression of
-time and parameters), a Fourier series in time, or dependent (it follows from loop closures held at every
+time and parameters), a Fourier series or a polynomial in time, or dependent (it follows from loop closures held at every
 point); optionally periodic. A ``[coordinates.NAME]`` table that is not a joint drives a linear combination of
 joints (the seed's pedal angle: crank + pedal joint angle), at the mesh nodes or, with ``solve_for``, exactly
 through one of its joints. See docs/problem_format.md."""
@@ -13,9 +13,11 @@ from iid_pin.base.expressions import expression_names, parse_expression
 from iid_pin.base.toml_reader import suggest
 from iid_pin.transcription.bspline import basis_matrices
 from iid_pin.transcription.fourier import fourier_series, inert_coefficients
+from iid_pin.transcription.polynomial import MAX_DEGREE, polynomial_rows
 from iid_pin.transcription.prescribed import prescribed
 
-PARAMETERIZATIONS = ("collocated", "bspline", "fixed", "prescribed", "fourier", "dependent")
+PARAMETERIZATIONS = ("collocated", "bspline", "fixed", "prescribed", "fourier", "polynomial", "dependent")
+EXPLICIT = ("prescribed", "fourier", "polynomial")     # moved by an expression of time and parameters
 
 
 @dataclass
@@ -42,6 +44,9 @@ class CoordinateSpec:
     bounds: tuple | None = None     # (lower, upper), rad or m: a collocated joint's range (replacing the URDF's
                                     # limits) or every control point's of a design bspline
     guess: list | None = None       # design bspline: the control points' guesses
+    degree: int = 3                 # polynomial: Bernstein degree d (d + 1 coefficients NAME_b0 .. NAME_bd)
+    coefficients: list | None = None   # polynomial: the coefficients' guesses (None: from the postures)
+    fixed: tuple = ()               # polynomial: indices of the coefficients held at their guesses
 
     def coefficient_names(self) -> list:
         """Fourier coefficient parameter names, A1..An, B1..Bn prefixed with the name of the coordinate that
@@ -52,9 +57,14 @@ class CoordinateSpec:
     def inert(self) -> list:
         return [f"{self.name}_{c}" for c in inert_coefficients(self.harmonics)]
 
+    def polynomial_names(self) -> list:
+        """Polynomial coefficient parameter names NAME_b0 .. NAME_bd."""
+        return [f"{self.name}_b{i}" for i in range(self.degree + 1)]
+
 
 def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
-    """A coordinate table and the parameters it declares (Fourier coefficients: free, B1 fixed at 0)."""
+    """A coordinate table and the parameters it declares (Fourier coefficients: free, B1 fixed at 0; polynomial
+    coefficients are declared by the caller, which knows the postures: polynomial_parameters)."""
     kind = t.string("parameterization", "collocated", choices=PARAMETERIZATIONS)
     combination = t.number_map("combination")
     solve_for = t.string("solve_for")
@@ -77,13 +87,15 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
     start_at_rest = t.boolean("start_at_rest", False)
     bounds = _bounds(t)
     spline_guess = t.raw("guess")
+    degree, coefficients, fixed = _polynomial_keys(t, kind)
     t.finish()
     design_keys = [k for k in ("design", "start_at_rest", "guess") if k in t.data]
     if kind != "bspline" and design_keys:
         raise t.error(design_keys[0], f"{design_keys[0]} is for bspline coordinates, this one is {kind}")
-    if bounds is not None and kind != "bspline" and (kind != "collocated" or combination):
-        raise t.error("bounds", f"bounds are for a collocated joint's own coordinate or design B-spline control "
-                                f"points, this one is {'a combination' if combination else kind}")
+    if bounds is not None and kind not in ("bspline", "polynomial") and (kind != "collocated" or combination):
+        raise t.error("bounds", f"bounds are for a collocated joint's own coordinate, design B-spline control "
+                                f"points or polynomial coefficients, this one is "
+                                f"{'a combination' if combination else kind}")
     if not design and [k for k in design_keys if k != "design"]:
         key = next(k for k in design_keys if k != "design")
         raise t.error(key, f"{key} is for control points that are parameters: add design = true")
@@ -128,11 +140,12 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
         raise t.error("control_points", f"control_points and order are for bspline coordinates, this one is {kind}")
     if periodic and kind not in ("collocated", "bspline"):
         why = {"prescribed": "its motion is given", "fixed": "it does not move",
+               "polynomial": "its ends are its coefficients b0 and bd: tie them with fixed coefficients",
                "fourier": "a Fourier series is periodic by construction",
                "dependent": "it follows its loop closures"}[kind]
         raise t.error("periodic", f"a {kind} coordinate cannot also be periodic: {why}")
     if combination and kind in ("collocated", "bspline", "fixed", "dependent"):
-        raise t.error("parameterization", "a combination of joints is driven: use prescribed or fourier")
+        raise t.error("parameterization", "a combination of joints is driven: use prescribed, fourier or polynomial")
     if solve_for is not None:
         if not combination:
             raise t.error("solve_for", "solve_for is for combinations of joints")
@@ -140,7 +153,7 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
             raise t.error("solve_for", f"{solve_for!r} is not a joint of the combination (with a non-zero weight)")
     spec = CoordinateSpec(name, kind, value, expression, frequency, harmonics, combination, periodic, offset, t.key,
                           control_points, order, solve_for, coefficients_of, shift, design, start_at_rest,
-                          bounds, spline_guess)
+                          bounds, spline_guess, degree, coefficients, fixed)
     parameters = []
     if kind == "fourier" and coefficients_of is None:
         for label, guesses in (("A", guess_a), ("B", guess_b)):
@@ -159,6 +172,59 @@ def read_coordinate(name: str, t) -> tuple[CoordinateSpec, list]:
                     raise t.error("A" if i < harmonics else "B", f"guess {start} exceeds bound {bound}")
                 parameters.append((pname, start, True, -bound, bound))
     return spec, parameters
+
+
+def _polynomial_keys(t, kind: str) -> tuple:
+    """``degree``, ``coefficients`` (guesses) and ``fixed`` (indices held at their guesses) of a polynomial
+    coordinate, each checked against the degree; defaults elsewhere (an error naming the key if given)."""
+    given = [k for k in ("degree", "coefficients", "fixed") if k in t.data]
+    if kind != "polynomial":
+        if given:
+            raise t.error(given[0], f"{given[0]} is for polynomial coordinates, this one is {kind}")
+        return 3, None, ()
+    degree = t.raw("degree", 3)
+    if isinstance(degree, bool) or not isinstance(degree, int) or not 0 <= degree <= MAX_DEGREE:
+        raise t.error("degree", f"must be an integer from 0 to {MAX_DEGREE}, got {degree!r}")
+    coefficients = _number_list(t, "coefficients", t.raw("coefficients"), degree + 1,
+                                f"the guesses of b0 .. b{degree}")
+    fixed = t.raw("fixed", [])
+    if not isinstance(fixed, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in fixed):
+        raise t.error("fixed", f"must be a list of coefficient indices (0 .. {degree}), got {fixed!r}")
+    outside = [i for i in fixed if not 0 <= i <= degree]
+    if outside:
+        raise t.error("fixed", f"coefficient index {outside[0]} is not in 0 .. {degree}")
+    if len(set(fixed)) != len(fixed):
+        raise t.error("fixed", "a coefficient index is listed twice")
+    if fixed and coefficients is None:
+        raise t.error("fixed", "fixed coefficients are held at their guesses: give coefficients = [...]")
+    return degree, coefficients, tuple(sorted(fixed))
+
+
+def polynomial_parameters(spec: CoordinateSpec, start: float | None, held: bool, end: float | None, t) -> list:
+    """(name, guess, free, lower, upper) of each coefficient of a polynomial coordinate. The guesses are the
+    file's ``coefficients`` or the straight line from ``start`` to ``end`` (the [initial] and [final_guess]
+    postures; a line's Bernstein coefficients are evenly spaced); ``held`` ([initial] holds the start) fixes b0
+    at ``start``. Bounds: the file's ``bounds``, else ±10 (rad or m)."""
+    lo, hi = spec.bounds or (-10.0, 10.0)
+    n = spec.degree + 1
+    if spec.coefficients is None:
+        first = 0.0 if start is None else start
+        last = first if end is None else end
+        guess = list(first + (last - first) * np.linspace(0.0, 1.0, n)) if n > 1 else [first]
+    else:
+        guess = list(spec.coefficients)
+    fixed = set(spec.fixed)
+    if held and start is not None:
+        if spec.coefficients is not None and abs(guess[0] - start) > 1e-6:
+            raise t.error("coefficients", f"b0 = q(0) = {guess[0]} must be the held initial posture {start} "
+                                          "(initial.posture_deg; list the joint in initial.free to optimize it)")
+        guess[0] = start
+        fixed.add(0)
+    outside = [g for i, g in enumerate(guess) if i not in fixed and not lo <= g <= hi]
+    if outside:
+        raise t.error("coefficients", f"guess {outside[0]} lies outside bounds = [{lo}, {hi}]")
+    return [(name, float(g), i not in fixed, float(g) if i in fixed else lo, float(g) if i in fixed else hi)
+            for i, (name, g) in enumerate(zip(spec.polynomial_names(), guess))]
 
 
 def _number_list(t, key: str, value, size: int, what: str):
@@ -201,10 +267,13 @@ def share_coefficients(specs: list, t) -> list:
 
 
 def explicit_motion(spec: CoordinateSpec, tau, T, parameters: dict, file):
-    """(q, v, a) rows (1, K) of a prescribed or Fourier coordinate; ``parameters``: name -> MX scalar."""
+    """(q, v, a) rows (1, K) of a prescribed, Fourier or polynomial coordinate; ``parameters``: name -> MX
+    scalar."""
     symbols = dict(parameters)
     if spec.parameterization == "prescribed":
         return prescribed(tau, T, spec.expression, symbols, file, f"{spec.key}.expression")
+    if spec.parameterization == "polynomial":
+        return polynomial_rows(np.asarray(tau), T, ca.vertcat(*[parameters[x] for x in spec.polynomial_names()]))
     frequency = spec.frequency
     if isinstance(frequency, str):
         frequency = parse_expression(frequency, {**symbols, "T": T}, file, f"{spec.key}.frequency")

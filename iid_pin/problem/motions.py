@@ -1,5 +1,5 @@
 """How every coordinate moves in the NLP: collocated rows from the transcription, fixed values, and the explicit
-motions (prescribed, Fourier, B-spline, dependent, solved for by a combination) as (q, v, a) rows."""
+motions (prescribed, Fourier, polynomial, B-spline, dependent, solved for by a combination) as (q, v, a) rows."""
 
 from dataclasses import dataclass, field
 
@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 
 from iid_pin.goals.context import ConstraintBlock
-from iid_pin.problem.coordinates import bspline_motion, explicit_motion, spline_rows
+from iid_pin.problem.coordinates import EXPLICIT, bspline_motion, explicit_motion, spline_rows
 from iid_pin.problem.dependent import DependentMotion, check_partition, dependent_motion
 from iid_pin.problem.layout import block
 from iid_pin.problem.spline_design import check_bounds, control_names
@@ -38,8 +38,8 @@ class Motions:
     """How every coordinate moves: (q, v, a) rows and what the explicit ones add to the NLP."""
 
     explicit: dict               # coordinate index -> (q, v, a) rows of a non-collocated coordinate
-    named: dict                  # coordinate name -> motion of a prescribed or Fourier coordinate
-    fourier_q: dict              # coordinate index -> q row to keep within the joint limits
+    named: dict                  # coordinate name -> motion of a prescribed, Fourier or polynomial coordinate
+    fourier_q: dict              # coordinate index -> q row (Fourier, polynomial) to keep within the joint limits
     splines: list = field(default_factory=list)   # Blocks of the B-spline control points
     holds: list = field(default_factory=list)     # ConstraintBlocks: B-splines held at the initial posture
     dependent: Dependent | None = None
@@ -54,10 +54,10 @@ def coordinate_motions(coordinates: list, joints, model, element_bounds: dict, p
     """Every coordinate's (q, v, a) rows: collocated, fixed, or moved explicitly by its parameterization."""
     names = joints.names
     named = {c.name: explicit_motion(c, traj.tau, T, param_symbols, path)
-             for c in coordinates if c.parameterization in ("prescribed", "fourier")}
+             for c in coordinates if c.parameterization in EXPLICIT}
     explicit = {names.index(n): m for n, m in named.items() if n in names}
     fourier_q = {names.index(c.name): named[c.name][0] for c in coordinates
-                 if c.parameterization == "fourier" and c.name in names}
+                 if c.parameterization in ("fourier", "polynomial") and c.name in names}
     motions = Motions(explicit, named, fourier_q)
     _bspline_motions(motions, coordinates, names, model, element_bounds, posture, traj.tau, T, param_symbols, guess,
                      path)
@@ -71,7 +71,7 @@ def coordinate_motions(coordinates: list, joints, model, element_bounds: dict, p
         if c.solve_for:
             j = names.index(c.solve_for)
             explicit[j] = _solved_joint(c, named[c.name], *_matrices(traj, joints, explicit), names)
-            if c.parameterization == "fourier":
+            if c.parameterization in ("fourier", "polynomial"):
                 fourier_q[j] = explicit[j][0]
     motions.Q, motions.V, motions.A = _matrices(traj, joints, explicit)
     return motions

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from iid_pin.elements import ELEMENTS
 from iid_pin.base.errors import UserError
-from iid_pin.problem.coordinates import read_coordinate, share_coefficients
+from iid_pin.problem.coordinates import polynomial_parameters, read_coordinate, share_coefficients
 from iid_pin.problem.overrides import apply_overrides, blame, effective_text
 from iid_pin.problem.spline_design import control_parameters
 from iid_pin.registry import registry
@@ -231,8 +231,8 @@ def _posture(table: Table) -> dict:
 
 def _coordinates(root: Table, fixed: dict, parameters: list, posture: dict, initial_free: list,
                  final: dict) -> tuple[list, list]:
-    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier coefficients, design control
-    points)."""
+    """The ``[coordinates.NAME]`` tables, and the parameters they add (Fourier and polynomial coefficients,
+    design control points)."""
     table = root.table("coordinates")
     specs, added = [], []
     taken = {p.name for p in parameters}
@@ -241,9 +241,11 @@ def _coordinates(root: Table, fixed: dict, parameters: list, posture: dict, init
         if name in fixed:
             raise t.error("parameterization", f"{name!r} is also in model.fixed_joints: say it in one place")
         spec, declared = read_coordinate(name, t)
+        held = name in posture and name not in initial_free
         if spec.design:
-            held = name in posture and name not in initial_free
             declared = control_parameters(spec, posture.get(name), held, final.get(name), t)
+        elif spec.parameterization == "polynomial":
+            declared = polynomial_parameters(spec, posture.get(name), held, final.get(name), t)
         for pname, value, free, lower, upper in declared:
             if pname in taken:
                 raise t.error("parameterization", f"its parameter {pname!r} clashes with a parameter name")
@@ -251,6 +253,9 @@ def _coordinates(root: Table, fixed: dict, parameters: list, posture: dict, init
             if spec.design:
                 origin = f"a control point of [coordinates.{name}]" + (
                     "" if free else ", fixed at the initial posture that [initial] holds")
+            elif spec.parameterization == "polynomial":
+                origin = f"a polynomial coefficient of [coordinates.{name}]" + (
+                    "" if free else ", fixed (coordinates fixed, or b0 at the posture that [initial] holds)")
             else:
                 origin = f"a Fourier coefficient of [coordinates.{name}]" + (
                     "" if free else ", fixed at 0 because it multiplies sin(ω_1 t) with ω_1 = 0")
