@@ -3,11 +3,12 @@
 A goal with a value can be a cost (weight · value) or a constraint (lower <= value <= upper), as OpenSim
 Moco's ``mode``; a goal without one only adds constraints."""
 
+import functools
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Callable
 
-from iid_pin.goals import generic, metabolics
+from iid_pin.goals import avoidance, generic, metabolics
 
 BOTH, CONSTRAINT_ONLY = ("cost", "constraint"), ("constraint",)
 
@@ -19,6 +20,8 @@ class Goal:
     modes: tuple = BOTH
     releases_final_acceleration: bool = False   # the final point is an instant (take-off): see collocation.py
     guess: Callable | None = None   # params -> {joint: (start, end)}: the straight-line guess of those joints (rad)
+    outputs: Callable | None = None  # (result, built, params, name) -> {output: (values, unit, dims, labels, text)}
+    summary: Callable | None = None  # (result, params, name) -> ({key: value}, {key: unit}): headline numbers
 
     @property
     def doc(self) -> str:
@@ -42,6 +45,13 @@ GENERIC_GOALS = MappingProxyType({
     "activation_dynamics": Goal(generic.activation_dynamics,
                                 {"activation_time": 0.015, "deactivation_time": 0.060, "muscles": None},
                                 CONSTRAINT_ONLY),
+    "obstacle_avoidance": Goal(avoidance.obstacle_avoidance, {"body": None, "obstacle": None, "margin": 0.0,
+                                                              "samples": 5}, CONSTRAINT_ONLY,
+                               outputs=functools.partial(avoidance.clearance_outputs, self_avoidance=False),
+                               summary=avoidance.clearance_summary),
+    "self_avoidance": Goal(avoidance.self_avoidance, {"body": None, "other": None, "margin": 0.0}, CONSTRAINT_ONLY,
+                           outputs=functools.partial(avoidance.clearance_outputs, self_avoidance=True),
+                           summary=avoidance.clearance_summary),
     "metabolic_energy": Goal(metabolics.metabolic_energy, dict(metabolics.MARGARIA_PARAMS)),
     "bhargava_energy": Goal(metabolics.bhargava_energy, dict(metabolics.BHARGAVA_PARAMS)),
 })

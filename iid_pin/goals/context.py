@@ -7,6 +7,14 @@ import casadi as ca
 import numpy as np
 
 
+class GoalInputError(KeyError):
+    """A goal parameter that is wrong: ``subkey`` (e.g. "obstacle.radius") is appended to the goal's key."""
+
+    def __init__(self, subkey: str, message: str):
+        super().__init__(f"{subkey}: {message}")
+        self.subkey = subkey
+
+
 @dataclass
 class ConstraintBlock:
     """lower <= expr <= upper, with one label per row for reporting violations by name."""
@@ -60,6 +68,7 @@ class GoalContext:
     state_derivatives: list = field(default_factory=list)   # output names of the element states' derivatives
     held_start: list = field(default_factory=list)  # coordinates whose value at t = 0 the [initial] table holds
     model: object = None            # the pin.Model (numbers), for goals that check the geometry
+    sym: object = None              # its SymbolicDynamics, for goals that place frames (avoidance)
     q_reference: np.ndarray | None = None   # the fixed coordinates' values (others 0)
     requested: dict = field(default_factory=dict)     # output name -> MX symbol (rows, K), filled lazily
     blocks: list = field(default_factory=list)

@@ -317,7 +317,7 @@ def _goal_context(traj, T: ca.MX, motions: Motions, joints: _Joints, model: _Mod
                       output_sizes={n: output_size(o) for n, o in pm.outputs.items()},
                       state_derivatives=[d for _, _, d in pm.states],
                       held_start=[names[i] for i in joints.free if names[i] not in initial_free],
-                      model=model.pin, q_reference=joints.fixed_values.copy())
+                      model=model.pin, sym=model.sym, q_reference=joints.fixed_values.copy())
     # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
     # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
     # through the linear solver's ordering on these non-convex problems) takes the same path.
@@ -336,7 +336,8 @@ def _goal_terms(goals: list, ctx: GoalContext, costs: dict, path) -> tuple[list,
         try:
             value = registry().goals[gs.term].function(ctx, gs.params)
         except KeyError as exc:
-            raise UserError(f"{exc.args[0]}", file=path, key=gs.key) from None
+            subkey = getattr(exc, "subkey", None)
+            raise UserError(f"{exc.args[0]}", file=path, key=f"{gs.key}.{subkey}" if subkey else gs.key) from None
         if value is None:
             continue
         if gs.mode == "cost":

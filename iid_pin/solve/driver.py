@@ -126,11 +126,20 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
     for report in spec.reports:
         if report in tasks.derived_outputs:
             result = _with_outputs(result, tasks.derived_outputs[report](result, built))
+    goals = [(g, tasks.goals[g.term]) for g in spec.goals]
+    for g, goal in goals:
+        if goal.outputs is not None:
+            result = _with_outputs(result, goal.outputs(result, built, g.params, g.name))
     summary, units = {}, {}
     for report in spec.reports:
         values, value_units = tasks.reports[report](result, built)
         summary.update(values)
         units.update(value_units)
+    for g, goal in goals:
+        if goal.summary is not None:
+            values, value_units = goal.summary(result, g.params, g.name)
+            summary.update(values)
+            units.update(value_units)
     summary["objective"] = float(outcome.objective)
     units["objective"] = "1"
     return replace(result, summary=summary, summary_units=units)
