@@ -182,3 +182,14 @@ def test_negative_margin_is_refused(tmp_path):
     with pytest.raises(UserError) as info:
         build_problem(load_problem(path))
     assert info.value.key.endswith("margin")
+
+
+def test_bundled_obstacle_study_builds_with_labelled_rows_and_a_clearance_figure():
+    from dataclasses import replace
+
+    from iid_pin.viz.plots import figures
+    spec = load_problem(Path(__file__).resolve().parents[1] / "problems" / "crank_rotation_obstacle.toml")
+    spec = replace(spec, intervals=4)
+    built = build_problem(spec)
+    assert sum(lab.startswith("goal hub point") for lab in built.g_labels) == 9
+    assert "clearance" in [stem for stem, _, _ in figures()]

@@ -131,6 +131,6 @@ def test_polynomial_keys_on_another_parameterization(tmp_path):
 def test_bad_input_exits_2(tmp_path, capsys):
     from iid_pin.cli import main
     path = _problem(tmp_path, "degree = -2")
-    assert main(["solve", str(path), "--out", str(tmp_path / "out.h5")]) == 2
+    assert main(["solve", str(path), "-o", str(tmp_path / "out.h5")]) == 2
     assert "degree" in capsys.readouterr().err
     assert not (tmp_path / "out.h5").exists()

@@ -171,6 +171,30 @@ def plot_chatter(result: Result) -> Figure:
     return fig
 
 
+def _clearances(result: Result) -> list:
+    """Names of the avoidance goals whose clearance the result carries (outputs NAME_clearance in m)."""
+    return [n[: -len("_clearance")] for n in result.outputs
+            if n.endswith("_clearance") and result.output_units.get(n) == "m"]
+
+
+def plot_clearance(result: Result, *, fig: Figure | None = None, label: str | None = None) -> Figure:
+    """Clearance of every avoidance goal over time (distance minus radii, m), with its margin when the summary
+    has it: where the curve meets the margin the constraint is active."""
+    with style.context():
+        fig, axes = _figure(fig, 1)
+        ax = axes[0]
+        for name in _clearances(result):
+            line, = ax.plot(result.time, result.outputs[f"{name}_clearance"], label=name + _suffix(label))
+            margin = result.summary.get(f"{name}_margin")
+            if margin is not None:
+                ax.axhline(margin, color=line.get_color(), linestyle="--", linewidth=0.8, label=f"{name} margin")
+        ax.set_xlabel(style.label("time", "s"))
+        ax.set_ylabel(style.label("clearance", "m"))
+        ax.legend(frameon=False)
+        ax.set_title("Obstacle and self avoidance: clearance")
+    return fig
+
+
 #: File stem -> (figure function, whether the result has data for it): the generic figures.
 FIGURES: tuple[tuple[str, Callable[[Result], Figure], Callable[[Result], bool]], ...] = (
     ("joint_angles", plot_joint_angles, lambda r: True),
@@ -179,6 +203,7 @@ FIGURES: tuple[tuple[str, Callable[[Result], Figure], Callable[[Result], bool]],
     ("muscles", plot_muscles, lambda r: r.n_muscles > 0),
     ("chatter", plot_chatter, lambda r: r.n_muscles > 0),
     ("objective", plot_objective_terms, lambda r: bool(r.objective_terms)),
+    ("clearance", plot_clearance, lambda r: bool(_clearances(r))),
 )
 
 
