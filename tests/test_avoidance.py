@@ -193,3 +193,14 @@ def test_bundled_obstacle_study_builds_with_labelled_rows_and_a_clearance_figure
     built = build_problem(spec)
     assert sum(lab.startswith("goal hub point") for lab in built.g_labels) == 9
     assert "clearance" in [stem for stem, _, _ in figures()]
+
+
+def test_an_obstacle_on_an_unknown_frame_exits_2_and_writes_nothing(tmp_path, capsys):
+    from iid_pin.cli import main
+    path = _problem(tmp_path, '{ shape = "box", frame = "crank_hub", centre = [0.0, 0.0, 0.0], '
+                              'half_size = [0.1, 0.1, 0.1] }')
+    out = tmp_path / "out.h5"
+    assert main(["solve", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "slider.toml" in err and "obstacle.frame" in err and "crank_hub" in err
+    assert not out.exists()

@@ -128,6 +128,6 @@ def test_plot_all_skips_figures_without_data(tmp_path):
     lines = []
     written = plots.plot_all(synthetic_result(muscles=False, contacts=False), tmp_path, progress=lines.append)
     assert sorted(p.name for p in written) == ["com.png", "joint_angles.png", "objective.png"]
-    assert sum("skipped" in line for line in lines) == 6   # grf, muscles, chatter, pedaling, activity_revolution, crank
+    assert sum("skipped" in line for line in lines) == 7   # grf, muscles, chatter, clearance, pedaling, activity_revolution, crank
     assert not Path(tmp_path / "muscles.png").exists()
     assert not Path(tmp_path / "chatter.png").exists()
