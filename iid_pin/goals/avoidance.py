@@ -14,6 +14,7 @@ import numpy as np
 
 from iid_pin.goals import geometry
 from iid_pin.goals.context import GoalInputError
+from iid_pin.model.symbolic import SymbolicDynamics
 
 SHAPES = ("sphere", "capsule", "plane", "box")
 _BODY_KEYS = {"frame", "offset", "frame_a", "offset_a", "frame_b", "offset_b", "radius"}
@@ -233,8 +234,6 @@ def self_avoidance(ctx, params):
 
 def clearance_outputs(result, built, params, name: str, self_avoidance: bool) -> dict:
     """``NAME_clearance`` (node, m): the pair's smallest clearance at each node of the result."""
-    from iid_pin.model.symbolic import SymbolicDynamics
-
     f = clearance_function(SymbolicDynamics(built.human.pin_model, "native"), params, self_avoidance)
     values = np.array([float(np.min(np.array(f(q)))) for q in result.q])
     return {f"{name}_clearance": (values, "m", ["node"], [],
