@@ -204,3 +204,15 @@ def test_an_obstacle_on_an_unknown_frame_exits_2_and_writes_nothing(tmp_path, ca
     err = capsys.readouterr().err
     assert "slider.toml" in err and "obstacle.frame" in err and "crank_hub" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("obstacle", [
+    '{ shape = "box", centre = [0.0, -0.05, 0.0], half_size = [0.2, 0.2, 0.2] }',
+    '{ shape = "capsule", point_a = [0.0, -0.6, 0.0], point_b = [0.0, -0.02, 0.0], radius = 0.2 }',
+])
+def test_point_swept_past_a_box_or_a_capsule_touches_the_margin(tmp_path, obstacle):
+    path = _problem(tmp_path, obstacle, margin=0.03)
+    result, _ = solve_problem(load_problem(path))
+    assert result.converged, result.status
+    assert result.outputs["clear_clearance"].min() == pytest.approx(0.03, abs=1e-5)
+    assert result.q[:, 1].max() > 0.15
