@@ -6,12 +6,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from scipy.optimize import minimize
 
 from iid_pin.base.errors import UserError
 from iid_pin.goals import geometry
 from iid_pin.problem.build import build_problem
 from iid_pin.problem.spec import load_problem
 from iid_pin.solve.driver import solve_problem
+from tests.paths import ROOT
 
 URDF = """<?xml version="1.0"?>
 <robot name="slider">
@@ -36,18 +38,30 @@ def _dm(*xs):
     return [ca.DM(np.asarray(x, float)) for x in xs]
 
 
-def _brute_segments(p0, p1, q0, q1, n=1201):
+def _brute_segments(p0, p1, q0, q1, n=51):
+    """The least distance by brute force: the best of an n x n grid of segment parameters, then a bounded
+    local search from there (independent of the closed-form clamp under test)."""
     s = np.linspace(0, 1, n)[:, None]
     P, Q = p0 + s * (p1 - p0), q0 + s * (q1 - q0)
-    return np.linalg.norm(P[:, None, :] - Q[None, :, :], axis=2).min()
+    grid = np.linalg.norm(P[:, None, :] - Q[None, :, :], axis=2)
+    i, j = np.unravel_index(np.argmin(grid), grid.shape)
+
+    def gap(st):
+        return np.linalg.norm(p0 + st[0] * (p1 - p0) - q0 - st[1] * (q1 - q0))
+
+    found = minimize(gap, [s[i, 0], s[j, 0]], bounds=[(0, 1), (0, 1)], method="L-BFGS-B", options={"ftol": 1e-14})
+    return min(found.fun, grid[i, j])
 
 
+@pytest.mark.slow
 def test_segment_distance_matches_brute_force_on_random_pairs():
     rng = np.random.default_rng(7)
+    ends = [ca.SX.sym(name, 3) for name in ("p0", "p1", "q0", "q1")]
+    distance = ca.Function("segment_segment", ends, [geometry.segment_segment(*ends)])
     worst = 0.0
     for _ in range(150):
         p0, p1, q0, q1 = rng.normal(size=(4, 3))
-        worst = max(worst, abs(float(geometry.segment_segment(*_dm(p0, p1, q0, q1))) - _brute_segments(p0, p1, q0, q1)))
+        worst = max(worst, abs(float(distance(p0, p1, q0, q1)) - _brute_segments(p0, p1, q0, q1)))
     assert worst < 1e-4
 
 
@@ -184,11 +198,12 @@ def test_negative_margin_is_refused(tmp_path):
     assert info.value.key.endswith("margin")
 
 
+@pytest.mark.slow
 def test_bundled_obstacle_study_builds_with_labelled_rows_and_a_clearance_figure():
     from dataclasses import replace
 
     from iid_pin.viz.plots import figures
-    spec = load_problem(Path(__file__).resolve().parents[1] / "problems" / "crank_rotation_obstacle.toml")
+    spec = load_problem(ROOT / "problems" / "crank_rotation_obstacle.toml")
     spec = replace(spec, intervals=4)
     built = build_problem(spec)
     assert sum(lab.startswith("goal hub point") for lab in built.g_labels) == 9
