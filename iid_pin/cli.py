@@ -22,29 +22,29 @@ LOG_DIR_ENV = "IID_PIN_LOG_DIR"    # where internal-error logs go (default: the 
 
 def _print_summary(result, out_path, out=None) -> None:
     out = out or sys.stdout
-    s, u = result.summary, result.summary_units
+    s, u = result.summary.values, result.summary.units
     print(f"status                {result.status} ({'converged' if result.converged else 'NOT converged'})", file=out)
-    print(f"objective             {result.objective:+.6f}", file=out)
+    print(f"objective             {result.solve.objective:+.6f}", file=out)
     from iid_pin.registry import registry
 
     for key, label in registry().labels:
         if key in s:
             print(f"{label:<22}{s[key]:.4f} {u.get(key, '')}", file=out)
-    for name, value in result.objective_terms.items():
-        share = value / result.objective * 100 if result.objective else float("nan")
+    for name, value in result.solve.objective_terms.items():
+        share = value / result.solve.objective * 100 if result.solve.objective else float("nan")
         print(f"  term {name:<24}{value:+.6f} ({share:.2f} % of objective)", file=out)
     if result.outer is not None:
         from iid_pin.solve.outer import print_outer
 
         print_outer(result, out)
-    scheme = f" ({result.midpoint_acceleration} midpoint accelerations)" if result.midpoint_acceleration else ""
-    print(f"transcription         {result.transcription}, {result.n_intervals} intervals{scheme}", file=out)
-    print(f"iterations            {result.iterations}", file=out)
-    print(f"wall time             {result.wall_time:.2f} s", file=out)
+    scheme = f" ({result.solve.midpoint_acceleration} midpoint accelerations)" if result.solve.midpoint_acceleration else ""
+    print(f"transcription         {result.solve.transcription}, {result.solve.n_intervals} intervals{scheme}", file=out)
+    print(f"iterations            {result.solve.iterations}", file=out)
+    print(f"wall time             {result.solve.wall_time:.2f} s", file=out)
     print(f"written               {out_path}", file=out)
-    if not result.converged and result.constraint_violations:
+    if not result.converged and result.solve.constraint_violations:
         print("worst violated constraints:", file=out)
-        for label, value in result.constraint_violations.items():
+        for label, value in result.solve.constraint_violations.items():
             print(f"  {label}: {value:.3e}", file=out)
 
 

@@ -25,8 +25,8 @@ def _problem(tmp_path, extra: str) -> Path:
 
 def _rates(result):
     """(da/dt, mean a) between consecutive points, per muscle."""
-    a = result.muscle_force / result.muscle_strength
-    dt = np.diff(result.time)[:, None]
+    a = result.forces.muscles.force / result.forces.muscles.strength
+    dt = np.diff(result.motion.time)[:, None]
     return np.diff(a, axis=0) / dt, 0.5 * (a[1:] + a[:-1])
 
 
@@ -59,7 +59,7 @@ def test_without_it_forces_switch_faster_than_muscles_can(pair):
     too_fast = (rate > (1 - mean) / T_ACT + 1e-3) | (rate < -mean / T_DEACT - 1e-3)
     assert too_fast.any()
     # slower force changes cost height
-    assert limited.summary["jump_height"] < free.summary["jump_height"]
+    assert limited.summary.values["jump_height"] < free.summary.values["jump_height"]
 
 
 def test_bad_time_constant_is_a_user_error(tmp_path, capsys):

@@ -107,31 +107,31 @@ def test_eliminated_excitations_reach_the_same_optimum(jumps_both_forms):
     (variable, prepared_v), (eliminated, prepared_e) = jumps_both_forms["variable"], jumps_both_forms["eliminated"]
     assert variable.converged and eliminated.converged
     assert prepared_e.built.nlp["x"].numel() == prepared_v.built.nlp["x"].numel() - 12 * variable.n_nodes   # no excitations
-    assert eliminated.objective == pytest.approx(variable.objective, rel=1e-6)
-    np.testing.assert_allclose(eliminated.outputs["muscles_activation"], variable.outputs["muscles_activation"],
+    assert eliminated.solve.objective == pytest.approx(variable.solve.objective, rel=1e-6)
+    np.testing.assert_allclose(eliminated.outputs.values["muscles_activation"], variable.outputs.values["muscles_activation"],
                                atol=5e-3)
     # (the take-off node's excitation barely matters to the jump: the last trapezoidal interval releases it)
-    np.testing.assert_allclose(eliminated.outputs["muscles_excitation"][:-1],
-                               variable.outputs["muscles_excitation"][:-1], atol=5e-3)
-    np.testing.assert_allclose(eliminated.q, variable.q, atol=1e-3)
+    np.testing.assert_allclose(eliminated.outputs.values["muscles_excitation"][:-1],
+                               variable.outputs.values["muscles_excitation"][:-1], atol=5e-3)
+    np.testing.assert_allclose(eliminated.motion.q, variable.motion.q, atol=1e-3)
 
 
 @pytest.mark.parametrize("form", ["variable", "eliminated"])
 def test_solved_jump_obeys_the_activation_dynamics(jumps_both_forms, form):
     result, _ = jumps_both_forms[form]
     assert result.converged, result.status
-    a, e = result.outputs["muscles_activation"], result.outputs["muscles_excitation"]
-    assert a.shape == e.shape == (result.n_nodes, result.n_muscles)
+    a, e = result.outputs.values["muscles_activation"], result.outputs.values["muscles_excitation"]
+    assert a.shape == e.shape == (result.n_nodes, result.forces.muscles.count)
     assert np.all((e > -1e-8) & (e < 1 + 1e-8)) and np.all((a > -1e-8) & (a < 1 + 1e-8))
-    np.testing.assert_allclose(result.muscle_force, a * result.muscle_strength, rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(result.forces.muscles.force, a * result.forces.muscles.strength, rtol=1e-8, atol=1e-6)
     rate = np.array(activation_derivative(a, e))
-    dt = np.diff(result.time)[:, None]
+    dt = np.diff(result.motion.time)[:, None]
     np.testing.assert_allclose(np.diff(a, axis=0), dt / 2 * (rate[1:] + rate[:-1]), atol=1e-7)
     # no muscle switches on faster than its activation time constant allows
     assert np.all(np.diff(a, axis=0) / dt <= 1.0 / (0.015 * 0.5) + 1e-6)
     # the trapezoidal rule keeps the take-off release: the last interval uses a(T - h) (collocation.py)
-    h = result.time[-1] - result.time[-2]
-    np.testing.assert_allclose(result.v[-1] - result.v[-2], h * result.a[-2], atol=1e-7)
+    h = result.motion.time[-1] - result.motion.time[-2]
+    np.testing.assert_allclose(result.motion.v[-1] - result.motion.v[-2], h * result.motion.a[-2], atol=1e-7)
 
 
 def test_hermite_simpson_takeoff_with_continuous_forces_is_not_an_instant(tmp_path):
@@ -140,10 +140,10 @@ def test_hermite_simpson_takeoff_with_continuous_forces_is_not_an_instant(tmp_pa
     result, _ = solve_problem(load_problem(_problem(tmp_path, 'activation = "dynamics"\n'), intervals=10,
                                            method="hermite_simpson"))
     assert result.converged, result.status
-    t, v, a = result.time, result.v, result.a          # nodes and midpoints: ..., k, k + 1/2, k + 1
+    t, v, a = result.motion.time, result.motion.v, result.motion.a          # nodes and midpoints: ..., k, k + 1/2, k + 1
     h = t[-1] - t[-3]
     np.testing.assert_allclose(v[-1] - v[-3], h / 6 * (a[-3] + 4 * a[-2] + a[-1]), atol=1e-7)
-    assert abs(result.contact_force[-1, 0, 2]) < 1e-6 * result.summary["body_weight"]
+    assert abs(result.forces.contacts.force[-1, 0, 2]) < 1e-6 * result.summary.values["body_weight"]
 
 
 @pytest.mark.parametrize("muscles,extra,key,words", [
@@ -226,27 +226,27 @@ def test_compliant_tendons_in_a_solved_jump(tmp_path):
     result, prepared = solve_problem(load_problem(_problem(tmp_path, muscles), intervals=12, method="trapezoidal"))
     built = prepared.built
     assert result.converged, result.status
-    names = result.output_labels["muscles_tendon_force"]       # in the model's order
+    names = result.outputs.labels["muscles_tendon_force"]       # in the model's order
     assert sorted(names) == ["gastroc", "soleus", "vasti"]
-    tendon = result.outputs["muscles_tendon_force"]
-    cols = [result.muscle(n) for n in names]
-    np.testing.assert_allclose(tendon, result.muscle_force[:, cols], rtol=1e-9)
+    tendon = result.outputs.values["muscles_tendon_force"]
+    cols = [result.forces.muscles.index(n) for n in names]
+    np.testing.assert_allclose(tendon, result.forces.muscles.force[:, cols], rtol=1e-9)
     c1, c2, c3 = DG_TENDON
     model = {m.name: m for m in built.human.muscles}
     for k, name in enumerate(names):
         m = model[name]
         ft = tendon[:, k] / m.max_isometric_force
         l_tendon = m.tendon_slack_length * (np.log((ft + c3) / c1) / tendon_stiffness() + c2)
-        fiber = result.outputs["muscles_fiber_length"][:, cols[k]]   # every muscle's fibre, in the model's order
+        fiber = result.outputs.values["muscles_fiber_length"][:, cols[k]]   # every muscle's fibre, in the model's order
         width = m.optimal_fiber_length * np.sin(m.pennation_angle)
-        np.testing.assert_allclose(l_tendon + np.sqrt(fiber**2 - width**2), result.muscle_length[:, cols[k]],
+        np.testing.assert_allclose(l_tendon + np.sqrt(fiber**2 - width**2), result.forces.muscles.length[:, cols[k]],
                                    atol=1e-9)
     # held statically at the start (static_start keeps the states steady): the fibre is at rest too
-    assert abs(result.outputs["muscles_fiber_velocity"][0]).max() < 1e-8
+    assert abs(result.outputs.values["muscles_fiber_velocity"][0]).max() < 1e-8
     # the elastic tendon takes up part of the shortening: mean fibre speed below the unit's during push-off
-    vasti = result.muscle("vasti")
-    unit = result.outputs["muscles_lengthening_velocity"][:, vasti]
-    fiber_speed = result.outputs["muscles_fiber_velocity"][:, vasti]
+    vasti = result.forces.muscles.index("vasti")
+    unit = result.outputs.values["muscles_lengthening_velocity"][:, vasti]
+    fiber_speed = result.outputs.values["muscles_fiber_velocity"][:, vasti]
     assert np.mean(np.abs(fiber_speed)) < np.mean(np.abs(unit))
 
 
@@ -288,5 +288,5 @@ def test_the_midpoint_scheme_as_solved_is_in_the_result_file(tmp_path, capsys):
     out = tmp_path / "svj.h5"
     assert main(["solve", str(ROOT / "problems" / "svj.toml"), "-o", str(out), "--intervals", "6",
                  "--set", 'forces.muscles.activation="bound"']) == 0
-    assert read_result(out).midpoint_acceleration == "linear"
+    assert read_result(out).solve.midpoint_acceleration == "linear"
     assert "hermite_simpson, 6 intervals (linear midpoint accelerations)" in capsys.readouterr().out

@@ -57,8 +57,8 @@ def test_fine_solve_row_counts_the_fine_mesh_alone():
     coarse, _ = coarse_guess(spec)
     total, _ = solve_problem(spec)
     assert row["status"] == "Solve_Succeeded" and coarse.converged
-    assert row["iterations"] == total.iterations - coarse.iterations
-    assert row["objective"] == pytest.approx(total.objective, rel=1e-9)
+    assert row["iterations"] == total.solve.iterations - coarse.solve.iterations
+    assert row["objective"] == pytest.approx(total.solve.objective, rel=1e-9)
     assert row["wall_ms"] > 0 and row["variables"] > 0
 
 

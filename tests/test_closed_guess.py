@@ -139,11 +139,11 @@ def test_a_warm_start_that_cannot_close_falls_back_to_other_meshes_then_cold(mon
             self.built = built
 
         def solve(self, warm_start=None, out=None, parameters=None):
-            return replace(FAKE, converged=True, status="Solve_Succeeded")
+            return replace(FAKE, solve=replace(FAKE.solve, converged=True, status="Solve_Succeeded"))
 
     def coarse_guess(spec, out=None, stop=None, factor=driver.COARSE_FACTOR):
         tried.append(factor)
-        return replace(FAKE, converged=True, iterations=3), f"guess from {factor}"
+        return replace(FAKE, solve=replace(FAKE.solve, converged=True, iterations=3)), f"guess from {factor}"
 
     def build(spec, guess=None):
         builds.append(guess)

@@ -76,14 +76,14 @@ def test_fourier_pendulum_effort_matches_closed_form(tmp_path, frequency):
     prepared = PreparedProblem(build_problem(spec))
     result = prepared.solve(parameters={"swing_A2": 0.05})
     assert result.converged, result.status
-    p = result.parameters
+    p = result.parameters.values
     assert abs(p["swing_A1"]) < 1e-6 and abs(p["swing_B2"]) < 1e-6 and p["swing_A2"] == 0.05
     omega = 2 * math.pi * frequency
     expected = 0.05**2 * (MASS * G * LENGTH - I_AXIS * omega**2) ** 2 / 2 / 10.0**2
-    assert result.objective == pytest.approx(expected, rel=2e-3)
+    assert result.solve.objective == pytest.approx(expected, rel=2e-3)
     # periodic by construction: one period ends where it starts
-    np.testing.assert_allclose(result.q[-1], result.q[0], atol=1e-12)
-    np.testing.assert_allclose(result.v[-1], result.v[0], atol=1e-10)
+    np.testing.assert_allclose(result.motion.q[-1], result.motion.q[0], atol=1e-12)
+    np.testing.assert_allclose(result.motion.v[-1], result.motion.v[0], atol=1e-10)
 
 
 def test_periodic_collocated_pendulum_swings_freely_at_resonance(tmp_path):
@@ -93,11 +93,11 @@ def test_periodic_collocated_pendulum_swings_freely_at_resonance(tmp_path):
     extra = '[[constraint]]\nterm = "final_rest"\n'
     result, _ = solve_problem(load_problem(_problem(tmp_path, coordinates, period, extra=extra)), warm_start=False)
     assert result.converged, result.status
-    assert result.q[0, 0] == pytest.approx(0.05, abs=1e-9)
-    np.testing.assert_allclose([result.q[-1, 0] - result.q[0, 0], result.v[-1, 0] - result.v[0, 0]], 0.0, atol=1e-9)
-    assert np.max(np.abs(result.tau_reserve)) < 0.02 * MASS * G * LENGTH * 0.05
-    half = np.argmin(np.abs(result.time - period / 2))
-    assert result.q[half, 0] == pytest.approx(-0.05, abs=2e-3)
+    assert result.motion.q[0, 0] == pytest.approx(0.05, abs=1e-9)
+    np.testing.assert_allclose([result.motion.q[-1, 0] - result.motion.q[0, 0], result.motion.v[-1, 0] - result.motion.v[0, 0]], 0.0, atol=1e-9)
+    assert np.max(np.abs(result.forces.tau_reserve)) < 0.02 * MASS * G * LENGTH * 0.05
+    half = np.argmin(np.abs(result.motion.time - period / 2))
+    assert result.motion.q[half, 0] == pytest.approx(-0.05, abs=2e-3)
 
 
 def test_periodic_offset_and_prescribed_motion(tmp_path):
@@ -106,13 +106,13 @@ def test_periodic_offset_and_prescribed_motion(tmp_path):
     extra = '[parameters.amp]\nvalue = 0.1\nunit = "rad"\n'
     result, _ = solve_problem(load_problem(_problem(tmp_path, coordinates, 1.0, extra=extra)), warm_start=False)
     assert result.converged
-    t = result.time
-    np.testing.assert_allclose(result.q[:, 0], 0.1 * np.sin(2 * np.pi * t), atol=1e-12)
-    tau = I_AXIS * result.a[:, 0] + MASS * G * LENGTH * np.sin(result.q[:, 0])
-    np.testing.assert_allclose(result.tau_reserve[:, 0], tau, atol=1e-8)
+    t = result.motion.time
+    np.testing.assert_allclose(result.motion.q[:, 0], 0.1 * np.sin(2 * np.pi * t), atol=1e-12)
+    tau = I_AXIS * result.motion.a[:, 0] + MASS * G * LENGTH * np.sin(result.motion.q[:, 0])
+    np.testing.assert_allclose(result.forces.tau_reserve[:, 0], tau, atol=1e-8)
     offset = _problem(tmp_path, '[coordinates.swing]\nperiodic = true\noffset = 0.02\n', 1.0)
     shifted, _ = solve_problem(load_problem(offset), warm_start=False)
-    assert shifted.converged and shifted.q[-1, 0] - shifted.q[0, 0] == pytest.approx(0.02, abs=1e-9)
+    assert shifted.converged and shifted.motion.q[-1, 0] - shifted.motion.q[0, 0] == pytest.approx(0.02, abs=1e-9)
 
 
 def test_driven_combination_follows_its_motion(tmp_path):
@@ -122,9 +122,9 @@ def test_driven_combination_follows_its_motion(tmp_path):
                    'expression = "0.1*cos(2*pi*t)"\n')
     result, _ = solve_problem(load_problem(_problem(tmp_path, coordinates, 1.0)), warm_start=False)
     assert result.converged
-    target = 0.1 * np.cos(2 * np.pi * result.time)
-    np.testing.assert_allclose(2 * result.q[::2, 0], target[::2], atol=1e-8)
-    np.testing.assert_allclose(2 * result.q[1::2, 0], target[1::2], atol=2e-4)
+    target = 0.1 * np.cos(2 * np.pi * result.motion.time)
+    np.testing.assert_allclose(2 * result.motion.q[::2, 0], target[::2], atol=1e-8)
+    np.testing.assert_allclose(2 * result.motion.q[1::2, 0], target[1::2], atol=2e-4)
 
 
 @pytest.mark.parametrize("coordinates,key,words", [
@@ -165,6 +165,6 @@ def test_half_swing_at_rest_needs_no_torque_whatever_the_parameterization(tmp_pa
     path = _problem(tmp_path, coordinates, period, extra='[[constraint]]\nterm = "final_rest"\n')
     result, _ = solve_problem(load_problem(path), warm_start=False)
     assert result.converged, result.status
-    assert result.q[0, 0] == pytest.approx(0.05, abs=1e-9)
-    assert result.q[-1, 0] == pytest.approx(-0.05, abs=1e-3)
-    assert np.max(np.abs(result.tau_reserve)) < 0.05 * MASS * G * LENGTH * 0.05
+    assert result.motion.q[0, 0] == pytest.approx(0.05, abs=1e-9)
+    assert result.motion.q[-1, 0] == pytest.approx(-0.05, abs=1e-3)
+    assert np.max(np.abs(result.forces.tau_reserve)) < 0.05 * MASS * G * LENGTH * 0.05

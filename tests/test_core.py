@@ -49,21 +49,21 @@ def test_parameter_resolve_equals_fresh_build(tmp_path):
     spec = load_problem(_svj(tmp_path, LUMBAR_LOAD.format(value=0.0)), intervals=INTERVALS, method="trapezoidal")
     prepared = PreparedProblem(build_problem(spec))
     first = prepared.solve()
-    assert first.converged and first.parameters == {"lumbar_moment": 0.0}
+    assert first.converged and first.parameters.values == {"lumbar_moment": 0.0}
     warm = prepared.solve(parameters={"lumbar_moment": -40.0}, warm_start=prepared.last_x)
     again = prepared.solve(parameters={"lumbar_moment": -40.0})     # same start as a fresh build
     fresh_spec = load_problem(_svj(tmp_path, LUMBAR_LOAD.format(value=-40.0), name="fresh.toml"),
                               intervals=INTERVALS, method="trapezoidal")
     fresh = PreparedProblem(build_problem(fresh_spec)).solve()
     assert again.converged and fresh.converged
-    assert again.parameters["lumbar_moment"] == -40.0 and fresh.parameter_free == {"lumbar_moment": False}
-    assert again.objective == pytest.approx(fresh.objective, rel=1e-9)
-    np.testing.assert_allclose(again.q, fresh.q, atol=1e-7)
+    assert again.parameters.values["lumbar_moment"] == -40.0 and fresh.parameters.free == {"lumbar_moment": False}
+    assert again.solve.objective == pytest.approx(fresh.solve.objective, rel=1e-9)
+    np.testing.assert_allclose(again.motion.q, fresh.motion.q, atol=1e-7)
     # started from the other value's optimum it may end in a neighbouring local optimum
-    assert warm.converged and warm.objective == pytest.approx(fresh.objective, rel=1e-3)
+    assert warm.converged and warm.solve.objective == pytest.approx(fresh.solve.objective, rel=1e-3)
     # a 40 N m flexing load on the trunk makes a different (worse) jump than none
-    assert again.objective > first.objective + 1e-4
-    np.testing.assert_allclose(again.outputs["trunk_load_torque"], -40.0)
+    assert again.solve.objective > first.solve.objective + 1e-4
+    np.testing.assert_allclose(again.outputs.values["trunk_load_torque"], -40.0)
     with pytest.raises(UserError, match="unknown parameter 'lumbar'"):
         prepared.solve(parameters={"lumbar": 1.0})
 
@@ -71,9 +71,9 @@ def test_parameter_resolve_equals_fresh_build(tmp_path):
 def test_free_parameter_is_optimized_within_its_bounds(tmp_path):
     extra = LUMBAR_LOAD.format(value=0.0).replace("value = 0.0", "free = true\nlower = -20.0\nupper = 20.0")
     result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
-    assert result.converged and result.parameter_free == {"lumbar_moment": True}
+    assert result.converged and result.parameters.free == {"lumbar_moment": True}
     # an extending moment on the trunk only helps the jump: the optimum sits on the upper bound
-    assert result.parameters["lumbar_moment"] == pytest.approx(20.0, abs=1e-5)
+    assert result.parameters.values["lumbar_moment"] == pytest.approx(20.0, abs=1e-5)
 
 
 def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
@@ -84,16 +84,16 @@ def test_max_max_epigraph_equals_the_peak_activation(tmp_path):
     result, prepared = solve_problem(load_problem(path, intervals=INTERVALS, method="trapezoidal"))
     assert result.converged
     s = prepared.last_x[prepared.built.layout.slice("goal", "peak_activity_s")][0]
-    activation = result.muscle_force / result.muscle_strength
+    activation = result.forces.muscles.force / result.forces.muscles.strength
     assert s == pytest.approx(activation.max(), abs=1e-6)
-    assert result.objective_terms["peak_activity"] == pytest.approx(0.05 * s, rel=1e-9)
+    assert result.solve.objective_terms["peak_activity"] == pytest.approx(0.05 * s, rel=1e-9)
 
 
 def test_value_goal_as_a_constraint_and_switched_off(tmp_path):
     extra = '\n[[constraint]]\nterm = "duration"\nname = "short_push"\nupper = 0.30\n'
     result, _ = solve_problem(load_problem(_svj(tmp_path, extra), intervals=INTERVALS, method="trapezoidal"))
-    assert result.converged and result.time[-1] <= 0.30 + 1e-6
-    assert "short_push" not in result.objective_terms
+    assert result.converged and result.motion.time[-1] <= 0.30 + 1e-6
+    assert "short_push" not in result.solve.objective_terms
     off = _svj(tmp_path, extra.replace('upper = 0.30', 'upper = 0.30\nenabled = false'), name="off.toml")
     assert not any(g.name == "short_push" for g in load_problem(off).goals)
 
@@ -213,15 +213,15 @@ def test_min_max_of_a_held_arm_is_known(tmp_path, term):
     (tmp_path / "hold.toml").write_text(HOLD.format(term=term))
     result, _ = solve_problem(load_problem(tmp_path / "hold.toml"), warm_start=False)
     assert result.converged, result.status
-    arms = result.muscle_moment_arm[0, :, 0]
-    strength = result.muscle_strength[0]
-    torque = result.tau_muscle[0, 0]
+    arms = result.forces.muscles.moment_arm[0, :, 0]
+    strength = result.forces.muscles.strength[0]
+    torque = result.forces.tau_muscle[0, 0]
     assert torque == pytest.approx(2.0 * 9.81 * 0.4 * np.sign(torque), rel=1e-9)   # m g d, by inverse dynamics
     assert np.all(arms * torque > 0)                                                 # both muscles help
     known = abs(torque) / float(np.sum(np.abs(arms) * strength))
-    ratio = result.muscle_force / result.muscle_strength
+    ratio = result.forces.muscles.force / result.forces.muscles.strength
     if term == "max_max":
-        assert result.objective == pytest.approx(known, rel=1e-6)
+        assert result.solve.objective == pytest.approx(known, rel=1e-6)
         np.testing.assert_allclose(ratio, known, rtol=1e-5)
     else:
         assert ratio.max() > known * 1.01 and abs(ratio[0, 0] - ratio[0, 1]) > 0.01 * known

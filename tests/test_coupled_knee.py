@@ -267,13 +267,13 @@ def test_squat_to_stand_on_the_moving_knee_solves(problem):
     spec = load_problem(ROOT / "problems" / problem, intervals=10, overrides=["solver.compile=false"])
     result, _ = solve_problem(spec, out=None, warm_start=False)
     assert result.converged
-    names = list(result.joint_names)
-    knee = result.q[:, names.index("knee_angle_r")]
+    names = list(result.motion.joint_names)
+    knee = result.motion.q[:, names.index("knee_angle_r")]
     couplers = load_human(spec.urdf).couplers
     assert len(couplers) == (5 if "patella" in problem else 2)
     for c in couplers:
-        np.testing.assert_allclose(result.q[:, names.index(c.joint)], c.value(knee), atol=1e-8)
-    assert np.abs(result.outputs["knee_translations_force"]).max() > 100.0     # N: the knee's reaction along them
+        np.testing.assert_allclose(result.motion.q[:, names.index(c.joint)], c.value(knee), atol=1e-8)
+    assert np.abs(result.outputs.values["knee_translations_force"]).max() > 100.0     # N: the knee's reaction along them
 
 
 def test_osim_with_our_paths_and_its_own_knee_has_our_lengths(tmp_path):

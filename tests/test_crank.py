@@ -34,7 +34,7 @@ def solved():
 
 
 def _state(result, k):
-    return result.q[k], result.v[k], result.a[k]
+    return result.motion.q[k], result.motion.v[k], result.motion.a[k]
 
 
 def test_hand_stays_on_the_handle_and_the_crank_obeys_its_dynamics(solved):
@@ -45,26 +45,26 @@ def test_hand_stays_on_the_handle_and_the_crank_obeys_its_dynamics(solved):
     model = built.human.pin_model
     data = model.createData()
     hand, handle = model.getFrameId("hand"), model.getFrameId("handle")
-    c = result.joint("crank")
+    c = result.motion.joint("crank")
     worst_gap = worst_law = 0.0
     for k in range(result.n_nodes):
         q, v, a = _state(result, k)
         pin.framesForwardKinematics(model, data, q)
         gap = data.oMf[hand].translation - data.oMf[handle].translation
         worst_gap = max(worst_gap, np.abs(gap[:2]).max())
-        force = -result.outputs["grip_force_on_b"][k]          # the hand's force on the handle
+        force = -result.outputs.values["grip_force_on_b"][k]          # the hand's force on the handle
         arm = data.oMf[handle].translation - data.oMi[model.getJointId("crank")].translation
         moment = np.cross(arm, force)[2]
         worst_law = max(worst_law, abs(I * a[c] + B * v[c] - moment))
-        assert result.outputs["crank_moment"][k] == pytest.approx(moment, abs=1e-9)
+        assert result.outputs.values["crank_moment"][k] == pytest.approx(moment, abs=1e-9)
     assert worst_gap < 1e-6, worst_gap
     assert worst_law < 1e-8, worst_law
-    assert np.abs(result.outputs["grip_drift"]).max() < 1e-9
+    assert np.abs(result.outputs.values["grip_drift"]).max() < 1e-9
     # the force split: normal along the arm, tangential across it (clockwise > 0), and F = Fn e_r + Ft e_t
-    fn, ft = result.outputs["hand_force_normal"], result.outputs["hand_force_tangential"]
-    np.testing.assert_allclose(np.hypot(fn, ft), np.linalg.norm(result.outputs["hand_force"][:, :2], axis=1),
+    fn, ft = result.outputs.values["hand_force_normal"], result.outputs.values["hand_force_tangential"]
+    np.testing.assert_allclose(np.hypot(fn, ft), np.linalg.norm(result.outputs.values["hand_force"][:, :2], axis=1),
                                atol=1e-9)
-    np.testing.assert_allclose(-0.10 * ft, result.outputs["crank_moment"], atol=1e-9)
+    np.testing.assert_allclose(-0.10 * ft, result.outputs.values["crank_moment"], atol=1e-9)
 
 
 def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
@@ -75,10 +75,10 @@ def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
     model = built.human.pin_model
     data = model.createData()
     human = built.human
-    supports = [result.joint(n) for n in ("crank_x", "crank_y", "crank_radius")]
-    rows = [i for i in range(result.nv) if i not in supports]
+    supports = [result.motion.joint(n) for n in ("crank_x", "crank_y", "crank_radius")]
+    rows = [i for i in range(result.motion.nv) if i not in supports]
     assert not any(label.startswith("inverse dynamics crank_x") for label in built.g_labels)
-    c = result.joint("crank")
+    c = result.motion.joint("crank")
     for k in range(0, result.n_nodes, 3):
         q, v, a = _state(result, k)
         tau = pin.rnea(model, data, q, v, a)
@@ -88,10 +88,10 @@ def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
             e = np.zeros(model.nq)
             e[j] = 1e-6
             arms[:, j] = -(lengths(q + e) - lengths(q - e)) / 2e-6
-        muscle = arms.T @ result.muscle_force[k]
-        np.testing.assert_allclose(muscle[rows], result.tau_muscle[k][rows], atol=1e-5)
+        muscle = arms.T @ result.forces.muscles.force[k]
+        np.testing.assert_allclose(muscle[rows], result.forces.tau_muscle[k][rows], atol=1e-5)
         grip = next(e for e in built.elements if e.name == "grip")
-        loop = np.array(grip.jacobian(q)).T @ result.outputs["grip_wrench"][k]
+        loop = np.array(grip.jacobian(q)).T @ result.outputs.values["grip_wrench"][k]
         load = np.zeros(model.nv)
         load[c] = -(I * a[c] + B * v[c])
         np.testing.assert_allclose(tau[rows], (muscle + loop + load)[rows], atol=1e-5)
@@ -99,11 +99,11 @@ def test_inverse_dynamics_and_muscle_moments_recheck_with_pinocchio(solved):
 
 def test_rest_to_rest_clockwise_by_the_given_angle(solved):
     result, _ = solved
-    c = result.joint("crank")
-    assert result.q[0, c] == pytest.approx(0.0, abs=1e-9)                       # start point A
-    assert result.q[-1, c] == pytest.approx(-math.radians(100.0), abs=1e-9)     # clockwise seen from above
-    np.testing.assert_allclose(result.v[[0, -1]], 0.0, atol=1e-8)              # the arm too, through the loop
-    s = result.summary
+    c = result.motion.joint("crank")
+    assert result.motion.q[0, c] == pytest.approx(0.0, abs=1e-9)                       # start point A
+    assert result.motion.q[-1, c] == pytest.approx(-math.radians(100.0), abs=1e-9)     # clockwise seen from above
+    np.testing.assert_allclose(result.motion.v[[0, -1]], 0.0, atol=1e-8)              # the arm too, through the loop
+    s = result.summary.values
     assert s["crank_angle_travelled"] == pytest.approx(100.0, abs=1e-6)
     assert s["duration"] == pytest.approx(1.0)
     assert s["peak_crank_velocity"] > 100.0 / 1.0                               # faster than the mean somewhere
@@ -130,26 +130,26 @@ def test_metabolic_power_formula(solved):
         for i, m in enumerate(muscles):
             h = m.optimal_fiber_length * math.sin(m.pennation_angle)
             cos_a = (lm[i] - m.tendon_slack_length) / math.hypot(h, lm[i] - m.tendon_slack_length)
-            power = -(result.muscle_force[k, i] / cos_a) * (v_mt[i] * cos_a)
+            power = -(result.forces.muscles.force[k, i] / cos_a) * (v_mt[i] * cos_a)
             exact[k, i] = power / 0.25 if power > 0 else power / -1.2
     # rigid tendon: the fibre's power is the musculotendon unit's, -f v_MT
-    np.testing.assert_allclose(result.outputs["fiber_power"],
-                               -result.muscle_force * result.outputs["muscles_lengthening_velocity"], atol=1e-8)
-    smoothed = result.outputs["metabolic_power"]
+    np.testing.assert_allclose(result.outputs.values["fiber_power"],
+                               -result.forces.muscles.force * result.outputs.values["muscles_lengthening_velocity"], atol=1e-8)
+    smoothed = result.outputs.values["metabolic_power"]
     assert np.all(smoothed >= exact - 1e-6)
     assert np.all(smoothed - exact <= eps / 2 * (1 / 0.25 + 1 / 1.2) + 1e-6)
-    t = result.time
+    t = result.motion.time
     trapezoid = float(np.sum(0.5 * (exact[1:] + exact[:-1]).sum(axis=1) * np.diff(t)))
-    assert result.summary["metabolic_energy"] == pytest.approx(trapezoid, rel=1e-5)
+    assert result.summary.values["metabolic_energy"] == pytest.approx(trapezoid, rel=1e-5)
     h = np.diff(t[::2])
     total = smoothed.sum(axis=1)
     simpson = float(np.sum(h / 6 * (total[0:-1:2] + 4 * total[1::2] + total[2::2])))
-    assert result.objective_terms["metabolic_energy"] == pytest.approx(simpson, rel=1e-9)
+    assert result.solve.objective_terms["metabolic_energy"] == pytest.approx(simpson, rel=1e-9)
     # almost all of it pays for the work the crank's damping dissipates, B ∫ θ'² dt, at 25 % efficiency
-    c = result.joint("crank")
-    damping = float(np.sum(h / 6 * (B * result.v[0:-1:2, c] ** 2 + 4 * B * result.v[1::2, c] ** 2
-                                    + B * result.v[2::2, c] ** 2)))
-    assert result.summary["positive_fiber_work"] == pytest.approx(damping, rel=0.1)
+    c = result.motion.joint("crank")
+    damping = float(np.sum(h / 6 * (B * result.motion.v[0:-1:2, c] ** 2 + 4 * B * result.motion.v[1::2, c] ** 2
+                                    + B * result.motion.v[2::2, c] ** 2)))
+    assert result.summary.values["positive_fiber_work"] == pytest.approx(damping, rel=0.1)
 
 
 def test_arm26_muscles_keep_their_lengths_in_the_horizontal_plane():
@@ -191,8 +191,8 @@ def test_bad_input_exits_2_with_a_clear_message(tmp_path, capsys, change, words)
 
 def _reference(result, path, scale=1.25):
     """A reference at the result's own points: the crank angle as predicted, the normal force scaled."""
-    t = result.time
-    rows = np.c_[t, result.outputs["crank_angle"], scale * result.outputs["hand_force_normal"]]
+    t = result.motion.time
+    rows = np.c_[t, result.outputs.values["crank_angle"], scale * result.outputs.values["hand_force_normal"]]
     np.savetxt(path, rows, delimiter=",", header="time,crank_angle,hand_force_normal", comments="")
 
 
@@ -212,9 +212,9 @@ def test_validate_against_a_constructed_reference(solved, tmp_path, capsys):
     for key in ("NRMSE", "M", "P", "C"):
         assert float(angle[key]) == pytest.approx(0.0, abs=1e-6)
     assert float(angle["r2"]) == pytest.approx(1.0, abs=1e-9)
-    fn = result.outputs["hand_force_normal"]
-    grid = np.linspace(0.0, result.time[-1], result.n_nodes)
-    f = np.interp(grid, result.time, fn)
+    fn = result.outputs.values["hand_force_normal"]
+    grid = np.linspace(0.0, result.motion.time[-1], result.n_nodes)
+    f = np.interp(grid, result.motion.time, fn)
     assert float(force["M"]) == pytest.approx(-0.2, abs=1e-4)
     assert float(force["P"]) == pytest.approx(0.0, abs=1e-4)
     assert float(force["C"]) == pytest.approx(0.2, abs=1e-4)
@@ -242,7 +242,7 @@ def test_study_sweep_writes_the_seed_table_per_start_point(tmp_path):
     for name in ("A_base.h5", "C_base.h5", "summary.csv", "summary.md", "figures/crank_base.png",
                  "figures/activity_base.png", "validation.csv", "validation.md"):
         assert (out / name).is_file(), name
-    assert read_result(out / "C_base.h5").outputs["crank_angle"][0] == pytest.approx(180.0)
+    assert read_result(out / "C_base.h5").outputs.values["crank_angle"][0] == pytest.approx(180.0)
     assert [r["condition"] for r in csv.DictReader((out / "summary.csv").open())] == ["A", "C"]
     table = list(csv.DictReader((out / "validation.csv").open()))
     assert [(r["condition"], r["quantity"]) for r in table] == [("C", "Crank angle"), ("C", "Normal hand contact force")]

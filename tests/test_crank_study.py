@@ -72,10 +72,10 @@ def test_sweep_writes_one_file_per_start_point_at_its_angle(swept):
     assert "2 cases (2 conditions x 1 criteria)" in printed
     for start, angle in STARTS.items():
         result = read_result(out / f"{start}_base.h5")
-        assert result.converged and result.case["condition"] == start and result.case["criterion"] == "base"
-        assert result.outputs["crank_angle"][0] == pytest.approx(angle, abs=1e-6)        # θ(0), deg
-        assert result.outputs["crank_angle"][-1] == pytest.approx(angle - 100.0, abs=1e-6)   # 100° clockwise
-        assert result.summary["start_angle"] == pytest.approx(angle, abs=1e-6)
+        assert result.converged and result.provenance.case["condition"] == start and result.provenance.case["criterion"] == "base"
+        assert result.outputs.values["crank_angle"][0] == pytest.approx(angle, abs=1e-6)        # θ(0), deg
+        assert result.outputs.values["crank_angle"][-1] == pytest.approx(angle - 100.0, abs=1e-6)   # 100° clockwise
+        assert result.summary.values["start_angle"] == pytest.approx(angle, abs=1e-6)
     assert sorted(p.name for p in out.iterdir()) == ["A_base.h5", "C_base.h5", "figures", "summary.csv",
                                                       "summary.md"]
     for name in ("crank_base.png", "activity_base.png"):
@@ -92,10 +92,10 @@ def test_summary_holds_the_crank_report_numbers(swept):
         result = read_result(out / row["file"])
         for key, unit in (("start_angle", "deg"), ("peak_hand_force_normal", "N"), ("metabolic_energy", "J"),
                           ("peak_crank_velocity", "deg/s"), ("crank_angle_travelled", "deg")):
-            assert float(row[f"{key} [{unit}]"]) == pytest.approx(result.summary[key], rel=1e-5, abs=1e-9)
+            assert float(row[f"{key} [{unit}]"]) == pytest.approx(result.summary.values[key], rel=1e-5, abs=1e-9)
     markdown = (out / "summary.md").read_text()
     assert "| metabolic_energy (J) |" in markdown and "| peak_hand_force_normal (N) |" in markdown
-    c = read_result(out / "C_base.h5").summary
+    c = read_result(out / "C_base.h5").summary.values
     assert f"| C_base | base | Solve_Succeeded | {c['start_angle']:.1f} |" in markdown
     assert "peak crank moment" not in markdown                       # no pedaling findings
 
@@ -108,7 +108,7 @@ def test_a_rerun_skips_the_matching_files_and_solves_the_missing_one(swept):
     assert code == 0, errors
     assert "1 already in" in printed and "1 to solve in this process" in printed
     assert (out / "A_base.h5").stat().st_mtime_ns == kept
-    assert read_result(out / "C_base.h5").outputs["crank_angle"][0] == pytest.approx(180.0, abs=1e-6)
+    assert read_result(out / "C_base.h5").outputs.values["crank_angle"][0] == pytest.approx(180.0, abs=1e-6)
     code, printed, _ = run_cli(study, "-o", out, "--intervals", INTERVALS, "--no-figures")
     assert code == 0 and "0 to solve" in printed and (out / "A_base.h5").stat().st_mtime_ns == kept
 

@@ -69,30 +69,30 @@ def test_dependent_arm_closes_the_loop_at_every_point_and_matches_constraint_dyn
     assert result.converged, result.status
     model = arm_and_crank()
     data = model.createData()
-    crank = result.joint("crank")
-    np.testing.assert_allclose(result.q[:, crank], 0.9 + OMEGA * result.time, atol=1e-12)
+    crank = result.motion.joint("crank")
+    np.testing.assert_allclose(result.motion.q[:, crank], 0.9 + OMEGA * result.motion.time, atol=1e-12)
     hand, handle = model.getFrameId("hand"), model.getFrameId("handle")
     contact = _pin_loop(model, "handle", "hand", pin.ContactType.CONTACT_3D)
     worst_gap = worst_a = worst_f = 0.0
-    for k in range(len(result.time)):
-        q, v = result.q[k], result.v[k]
+    for k in range(len(result.motion.time)):
+        q, v = result.motion.q[k], result.motion.v[k]
         pin.framesForwardKinematics(model, data, q)
         gap = data.oMf[hand].translation - data.oMf[handle].translation
         worst_gap = max(worst_gap, abs(gap[0]), abs(gap[2]))
-        tau = result.tau_reserve[k].copy()
+        tau = result.forces.tau_reserve[k].copy()
         tau[crank] += -0.37 * v[crank]
         a_pin, f_pin = _constraint_dynamics(model, contact, q, v, tau)
-        worst_a = max(worst_a, np.abs(a_pin - result.a[k]).max())
-        worst_f = max(worst_f, np.abs(f_pin[[0, 2]] - result.outputs["grip_force_on_b"][k][[0, 2]]).max())
+        worst_a = max(worst_a, np.abs(a_pin - result.motion.a[k]).max())
+        worst_f = max(worst_f, np.abs(f_pin[[0, 2]] - result.outputs.values["grip_force_on_b"][k][[0, 2]]).max())
     assert worst_gap < 1e-9, worst_gap
-    assert np.abs(result.outputs["grip_drift"]).max() < 1e-9
+    assert np.abs(result.outputs.values["grip_drift"]).max() < 1e-9
     assert worst_a < 1e-5 and worst_f < 1e-5, (worst_a, worst_f)
     # the dependent velocities are the time derivatives of the dependent positions (Simpson's rule over
     # each interval integrates v to the change in q to O(h^5))
-    for j in (result.joint("shoulder"), result.joint("elbow")):
-        h = np.diff(result.time[::2])
-        simpson = h / 6 * (result.v[0:-1:2, j] + 4 * result.v[1::2, j] + result.v[2::2, j])
-        np.testing.assert_allclose(np.diff(result.q[::2, j]), simpson, atol=2e-5)
+    for j in (result.motion.joint("shoulder"), result.motion.joint("elbow")):
+        h = np.diff(result.motion.time[::2])
+        simpson = h / 6 * (result.motion.v[0:-1:2, j] + 4 * result.motion.v[1::2, j] + result.motion.v[2::2, j])
+        np.testing.assert_allclose(np.diff(result.motion.q[::2, j]), simpson, atol=2e-5)
 
 
 @pytest.mark.parametrize("change,words", [
@@ -148,12 +148,12 @@ print_every = 1000
 """
     result, _ = solve_problem(load_problem(_write(tmp_path, text)), warm_start=False)
     assert result.converged, result.status
-    p = result.parameters
-    t = result.time
+    p = result.parameters.values
+    t = result.motion.time
     series = p["hand_angle_A1"] + p["hand_angle_A2"] * np.cos(2 * math.pi * 2.0 * t) \
         + p["hand_angle_B2"] * np.sin(2 * math.pi * 2.0 * t)
-    shoulder, elbow = result.joint("shoulder"), result.joint("elbow")
-    np.testing.assert_allclose(result.q[:, shoulder] + result.q[:, elbow], series, atol=1e-12)
+    shoulder, elbow = result.motion.joint("shoulder"), result.motion.joint("elbow")
+    np.testing.assert_allclose(result.motion.q[:, shoulder] + result.motion.q[:, elbow], series, atol=1e-12)
     omega = 2 * math.pi * 2.0
     rate = -p["hand_angle_A2"] * omega * np.sin(omega * t) + p["hand_angle_B2"] * omega * np.cos(omega * t)
-    np.testing.assert_allclose(result.v[:, shoulder] + result.v[:, elbow], rate, atol=1e-10)
+    np.testing.assert_allclose(result.motion.v[:, shoulder] + result.motion.v[:, elbow], rate, atol=1e-10)

@@ -476,21 +476,21 @@ def test_arm_holding_a_damped_crank_solves_and_agrees_with_constraint_dynamics(t
     result, _ = solve_problem(load_problem(tmp_path / "hold.toml"), warm_start=False)
     assert result.converged, result.status
     model = arm_and_crank()
-    assert list(result.joint_names) == list(model.names)[1:]
-    crank = list(result.joint_names).index("crank")
+    assert list(result.motion.joint_names) == list(model.names)[1:]
+    crank = list(result.motion.joint_names).index("crank")
     contact = _pin_loop(model, "handle", "hand", pin.ContactType.CONTACT_3D)
     # index reduction: the loop holds at acceleration level (at the nodes), so positions drift with the
     # discretization (about 0.5 mm over 8 Hermite–Simpson intervals here); the drift is exported
-    assert np.abs(result.outputs["grip_drift"]).max() < 1e-3
+    assert np.abs(result.outputs.values["grip_drift"]).max() < 1e-3
     worst_a = worst_f = 0.0
-    for k in range(0, len(result.time), 2):    # the mesh nodes: Hermite–Simpson midpoints follow them
-        q, v = result.q[k], result.v[k]
-        tau = result.tau_reserve[k].copy()
+    for k in range(0, len(result.motion.time), 2):    # the mesh nodes: Hermite–Simpson midpoints follow them
+        q, v = result.motion.q[k], result.motion.v[k]
+        tau = result.forces.tau_reserve[k].copy()
         tau[crank] += -0.37 * v[crank]
-        assert result.outputs["damper_torque"][k] == pytest.approx(-0.37 * v[crank], abs=1e-9)
+        assert result.outputs.values["damper_torque"][k] == pytest.approx(-0.37 * v[crank], abs=1e-9)
         a_pin, f_pin = _constraint_dynamics(model, contact, q, v, tau)
-        worst_a = max(worst_a, np.abs(a_pin - result.a[k]).max())
-        worst_f = max(worst_f, np.abs(f_pin[[0, 2]] - result.outputs["grip_force_on_b"][k][[0, 2]]).max())
+        worst_a = max(worst_a, np.abs(a_pin - result.motion.a[k]).max())
+        worst_f = max(worst_f, np.abs(f_pin[[0, 2]] - result.outputs.values["grip_force_on_b"][k][[0, 2]]).max())
     assert worst_a < 1e-4 and worst_f < 1e-4, (worst_a, worst_f)
 
 
@@ -507,10 +507,10 @@ def test_closed_chain_rest_to_rest_on_its_independent_coordinate(tmp_path):
     (tmp_path / "rest.toml").write_text(text)
     result, _ = solve_problem(load_problem(tmp_path / "rest.toml"), warm_start=False)
     assert result.converged, result.status
-    np.testing.assert_allclose(result.v[0], 0.0, atol=1e-8)
+    np.testing.assert_allclose(result.motion.v[0], 0.0, atol=1e-8)
     # the arm follows the crank up to the index-reduction drift (here 6e-3 rad/s at T)
-    np.testing.assert_allclose(result.v[-1], 0.0, atol=1e-2)
-    assert result.v[-1, result.joint("crank")] == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(result.motion.v[-1], 0.0, atol=1e-2)
+    assert result.motion.v[-1, result.motion.joint("crank")] == pytest.approx(0.0, abs=1e-9)
 
 
 SLIDER = """<?xml version="1.0"?>
@@ -565,8 +565,8 @@ compile = false
 """)
     result, _ = solve_problem(load_problem(tmp_path / "slide.toml"), warm_start=False)
     assert result.converged, result.status
-    np.testing.assert_allclose(result.contact_force[:, 0, 2], 2.0 * 9.81, rtol=1e-8)
-    assert np.all(np.abs(result.contact_force[:, 0, 0]) <= 0.5 * 2.0 * 9.81 + 1e-6)
-    np.testing.assert_allclose(result.contact_cop[:, 0, 0], result.q[:, 0], atol=1e-12)
+    np.testing.assert_allclose(result.forces.contacts.force[:, 0, 2], 2.0 * 9.81, rtol=1e-8)
+    assert np.all(np.abs(result.forces.contacts.force[:, 0, 0]) <= 0.5 * 2.0 * 9.81 + 1e-6)
+    np.testing.assert_allclose(result.forces.contacts.cop[:, 0, 0], result.motion.q[:, 0], atol=1e-12)
     write_result(tmp_path / "slide.h5", result)
-    assert read_result(tmp_path / "slide.h5").contact_names == ["floor"]
+    assert read_result(tmp_path / "slide.h5").forces.contacts.names == ["floor"]

@@ -70,13 +70,13 @@ def svja(tmp_path_factory):
 # ------------------------------------------------------------------ our side: FK in OpenSim's ground axes
 def _ours(result):
     """Per node: mapped body poses, joint centres, COM, and the coordinate accelerations OpenSim needs."""
-    human = load_human(result.model_path)
-    osim = read_opensim_map(result.model_path)
+    human = load_human(result.provenance.model_path)
+    osim = read_opensim_map(result.provenance.model_path)
     model, data = human.pin_model, human.pin_model.createData()
-    cols = [result.joint(model.names[j]) for j in range(1, model.njoints)]
+    cols = [result.motion.joint(model.names[j]) for j in range(1, model.njoints)]
     root = osim.body(osim.root.body)
     nodes = []
-    for q, v, a in zip(result.q[:, cols], result.v[:, cols], result.a[:, cols]):
+    for q, v, a in zip(result.motion.q[:, cols], result.motion.v[:, cols], result.motion.a[:, cols]):
         pin.forwardKinematics(model, data, q, v, a)
         pin.updateFramePlacements(model, data)
         bodies = {}
@@ -105,16 +105,16 @@ def test_states_file_holds_our_coordinates_in_radians_and_activations(svj):
     assert table.metadata["inDegrees"] == "no" and table.metadata["version"] == "1"
     assert int(table.metadata["nRows"]) == result.n_nodes and int(table.metadata["nColumns"]) == len(table.labels) + 1
     assert int(table.metadata["num_states"]) == len(table.labels) and table.metadata["num_controls"] == "0"
-    np.testing.assert_array_equal(table.time, result.time)
+    np.testing.assert_array_equal(table.time, result.motion.time)
     root = [f"{c}/{s}" for c in osim.root.coordinates for s in ("value", "speed")]
     assert table.labels[:6] == root
     for c in osim.coordinates:   # both legs take the lumped joint's angle, exactly (17 digits)
-        np.testing.assert_array_equal(table.column(f"{c.path}/value"), result.q[:, result.joint(c.joint)])
-        np.testing.assert_array_equal(table.column(f"{c.path}/speed"), result.v[:, result.joint(c.joint)])
-    act = result.outputs["muscles_activation"]
+        np.testing.assert_array_equal(table.column(f"{c.path}/value"), result.motion.q[:, result.motion.joint(c.joint)])
+        np.testing.assert_array_equal(table.column(f"{c.path}/speed"), result.motion.v[:, result.motion.joint(c.joint)])
+    act = result.outputs.values["muscles_activation"]
     for name in ("vasti", "soleus", "glut_max"):
         for side in "rl":
-            np.testing.assert_array_equal(table.column(f"/{name}_{side}/activation"), act[:, result.muscle(name)])
+            np.testing.assert_array_equal(table.column(f"/{name}_{side}/activation"), act[:, result.forces.muscles.index(name)])
     assert len(table.labels) == 6 + 2 * 7 + 18
     assert any("ercspn, intobl, extobl" in n for n in done.notes)
 
@@ -128,12 +128,12 @@ def test_root_coordinates_follow_the_pelvis(svj):
     model, data = human.pin_model, human.pin_model.createData()
     body = read_opensim_map(ROOT / "urdf" / "svj.urdf").body("/bodyset/pelvis")
     for k in (0, result.n_nodes // 2, result.n_nodes - 1):
-        pin.framesForwardKinematics(model, data, result.q[k])
+        pin.framesForwardKinematics(model, data, result.motion.q[k])
         m = data.oMf[model.getFrameId("pelvis", pin.FrameType.BODY)]
         origin = m.translation + m.rotation @ body.xyz
         assert table.column("/jointset/groundPelvis/pelvis_tx/value")[k] == pytest.approx(origin[0], abs=1e-12)
         assert table.column("/jointset/groundPelvis/pelvis_ty/value")[k] == pytest.approx(origin[2], abs=1e-12)
-        q = {n: result.q[k, result.joint(n)] for n in result.joint_names}
+        q = {n: result.motion.q[k, result.motion.joint(n)] for n in result.motion.joint_names}
         tilt = -(q["root_pitch"] + q["ankle_angle"] + q["knee_angle"] + q["hip_flexion"])
         assert table.column("/jointset/groundPelvis/pelvis_tilt/value")[k] == pytest.approx(tilt, abs=1e-12)
 
@@ -141,11 +141,11 @@ def test_root_coordinates_follow_the_pelvis(svj):
 def test_controls_are_activations_and_the_trunk_torque(svj):
     result, files, _ = svj
     table = read_sto(files["controls"])
-    act = result.outputs["muscles_activation"]
-    np.testing.assert_array_equal(table.column("/vasti_l"), act[:, result.muscle("vasti")])
-    trunk = [result.muscle(n) for n in ("ercspn", "intobl", "extobl")]
-    lumbar = result.joint("lumbar_extension")
-    expected = np.einsum("nm,nm->n", result.muscle_moment_arm[:, trunk, lumbar], result.muscle_force[:, trunk])
+    act = result.outputs.values["muscles_activation"]
+    np.testing.assert_array_equal(table.column("/vasti_l"), act[:, result.forces.muscles.index("vasti")])
+    trunk = [result.forces.muscles.index(n) for n in ("ercspn", "intobl", "extobl")]
+    lumbar = result.motion.joint("lumbar_extension")
+    expected = np.einsum("nm,nm->n", result.forces.muscles.moment_arm[:, trunk, lumbar], result.forces.muscles.force[:, trunk])
     np.testing.assert_allclose(table.column("/lumbarAct"), expected, rtol=1e-12, atol=1e-9)
     assert table.labels[-1] == "/lumbarAct" and len(table.labels) == 19
 
@@ -153,9 +153,9 @@ def test_controls_are_activations_and_the_trunk_torque(svj):
 def test_dynamics_exports_excitations_and_tendon_states(svj_dynamics):
     result, files, _ = svj_dynamics
     states, controls = read_sto(files["states"]), read_sto(files["controls"])
-    np.testing.assert_array_equal(controls.column("/soleus_r"), result.outputs["muscles_excitation"][:, result.muscle("soleus")])
-    tendon = result.outputs["muscles_tendon_force"]
-    labels = result.output_labels["muscles_tendon_force"]
+    np.testing.assert_array_equal(controls.column("/soleus_r"), result.outputs.values["muscles_excitation"][:, result.forces.muscles.index("soleus")])
+    tendon = result.outputs.values["muscles_tendon_force"]
+    labels = result.outputs.labels["muscles_tendon_force"]
     f_max = load_human(ROOT / "urdf" / "svj.urdf").muscle("vasti").max_isometric_force
     np.testing.assert_allclose(states.column("/vasti_l/normalized_tendon_force"), tendon[:, labels.index("vasti")] / f_max,
                                rtol=1e-15)
@@ -177,7 +177,7 @@ def test_tendon_state_follows_the_opensim_muscle_class(svj_dynamics, tmp_path):
     urdf.write_text(text)
     done = export_opensim(files["states"].parent.parent / "svj.h5", tmp_path / "out", model_file=urdf)
     table = read_sto(tmp_path / "out" / "svj_states.sto")
-    fibre = result.outputs["muscles_fiber_length"][:, result.output_labels["muscles_fiber_length"].index("vasti")]
+    fibre = result.outputs.values["muscles_fiber_length"][:, result.outputs.labels["muscles_fiber_length"].index("vasti")]
     np.testing.assert_array_equal(table.column("/vasti_l/fiber_length"), fibre)
     assert [s for s in table.labels if "soleus" in s and "activation" not in s] == ["/soleus_l/normalized_tendon_force"]
     assert any("/soleus_r (Hill1938Muscle)" in n for n in done.notes)
@@ -189,8 +189,8 @@ def test_loads_add_up_to_our_contact_wrench(svj):
     result, files, _ = svj
     table = read_sto(files["grf"])
     force = sum(np.column_stack([table.column(f"foot_calcn_{s}_force_v{a}") for a in "xyz"]) for s in "rl")
-    np.testing.assert_allclose(force, result.contact_force[:, 0] @ C, atol=1e-9)
-    origin = result.outputs["foot_origin"] @ C
+    np.testing.assert_allclose(force, result.forces.contacts.force[:, 0] @ C, atol=1e-9)
+    origin = result.outputs.values["foot_origin"] @ C
     moment = np.zeros_like(force)
     for s in "rl":
         f, p, t = (np.column_stack([table.column(f"foot_calcn_{s}_{k}{a}") for a in "xyz"])
@@ -198,9 +198,9 @@ def test_loads_add_up_to_our_contact_wrench(svj):
         moment += t + np.cross(p - origin, f)
         np.testing.assert_allclose(p[:, 1], 0.0, atol=1e-12)                         # on the floor
         assert np.allclose(p[:, 2], 0.0896, atol=1e-4) == (s == "r")                 # under its foot (z right)
-    np.testing.assert_allclose(moment, result.contact_moment[:, 0] @ C, atol=1e-8)
-    loaded = result.contact_force[:, 0, 2] > 50
-    np.testing.assert_allclose(table.column("foot_calcn_r_force_px")[loaded], result.contact_cop[loaded, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(moment, result.forces.contacts.moment[:, 0] @ C, atol=1e-8)
+    loaded = result.forces.contacts.force[:, 0, 2] > 50
+    np.testing.assert_allclose(table.column("foot_calcn_r_force_px")[loaded], result.forces.contacts.cop[loaded, 0, 0], atol=1e-12)
     xml = ET.parse(files["external_loads"]).getroot()
     assert xml.findtext("ExternalLoads/datafile") == files["grf"].name
     forces = xml.findall("ExternalLoads/objects/ExternalForce")
@@ -221,8 +221,8 @@ def test_scaled_subject_scales_the_root_translations(svj, tmp_path):
     """A result solved for a scaled subject: lengths (pelvis_tx, ty) in the scaled model's units, the factor
     in the header and a note that the OpenSim model needs the same scaling."""
     result, files, _ = svj
-    human = load_human(result.model_path, subject_height=1.706 * 1.1)
-    scaled = dataclasses.replace(result, subject=dict(human.subject))
+    human = load_human(result.provenance.model_path, subject_height=1.706 * 1.1)
+    scaled = dataclasses.replace(result, provenance=dataclasses.replace(result.provenance, subject=dict(human.subject)))
     write_result(tmp_path / "big.h5", scaled)
     done = export_opensim(tmp_path / "big.h5", tmp_path / "out")
     table, plain = read_sto(tmp_path / "out" / "big_states.sto"), read_sto(files["states"])
@@ -242,7 +242,7 @@ def test_moved_joint_origin_moves_the_exported_root(svj, tmp_path):
     result, files, _ = svj
     sets = [*BOUND, 'model.environment=["root_x_link"]', "model.joint_origins.root_x=[0.25, 0.0, 0.1]"]
     text = load_problem(ROOT / "problems" / "svj.toml", intervals=10, overrides=sets).text
-    write_result(tmp_path / "moved.h5", dataclasses.replace(result, problem_text=text))
+    write_result(tmp_path / "moved.h5", dataclasses.replace(result, provenance=dataclasses.replace(result.provenance, problem_text=text)))
     export_opensim(tmp_path / "moved.h5", tmp_path / "out")
     table, plain = read_sto(tmp_path / "out" / "moved_states.sto"), read_sto(files["states"])
     for coordinate, shift in (("pelvis_tx", 0.25), ("pelvis_ty", 0.1), ("pelvis_tilt", 0.0)):
@@ -314,7 +314,7 @@ def test_a_failed_write_leaves_nothing(svj, tmp_path, monkeypatch, capsys):
 def test_old_result_names_a_changed_model(svj, tmp_path, capsys):
     """A result whose URDF changed since the solve (sha256 differs): exit 2 with a hint, or --model."""
     result, _, _ = svj
-    write_result(tmp_path / "old.h5", dataclasses.replace(result, model_sha256="0" * 64))
+    write_result(tmp_path / "old.h5", dataclasses.replace(result, provenance=dataclasses.replace(result.provenance, model_sha256="0" * 64)))
     assert main(["export", str(tmp_path / "old.h5"), "--opensim", str(tmp_path / "a")]) == 2
     err = _err(capsys)
     assert "content differs" in err and "iid-pin export --model URDF" in err
@@ -402,7 +402,7 @@ with open(args["out"], "w") as f:          # not stdout: SWIG prints leak warnin
 def _opensim(result, files, compliant=()):
     nodes, osim = _ours(result)
     answer = files["states"].parent / "opensim_answer.json"
-    args = {"out": str(answer), "osim": str(OSIM), "gravity": list(C.T @ result.gravity), "xml": str(files["external_loads"]),
+    args = {"out": str(answer), "osim": str(OSIM), "gravity": list(C.T @ result.provenance.gravity), "xml": str(files["external_loads"]),
             "files": {k: str(files[k]) for k in ("states", "controls", "grf")},
             "compliant": list(compliant), "control_labels": read_sto(files["controls"]).labels,
             "bodies": [b.path for b in osim.bodies], "joints": sorted({n for node in nodes for n in node["joints"]}),
@@ -434,16 +434,16 @@ def _check_with_opensim(result, files, compliant=(), whole_body=True):
         for name, p in theirs["joints"].items():          # sagittal: our joint centres are in the mid-plane
             worst["joint"] = max(worst["joint"], np.abs(np.array(p)[:2] - mine["joints"][name][:2]).max())
         if whole_body:
-            worst["com"] = max(worst["com"], np.abs(np.array(theirs["com"]) - C.T @ result.com_position[k]).max())
+            worst["com"] = max(worst["com"], np.abs(np.array(theirs["com"]) - C.T @ result.motion.com_position[k]).max())
             worst["com_velocity"] = max(worst["com_velocity"],
-                                        np.abs(np.array(theirs["com_velocity"]) - C.T @ result.com_velocity[k]).max())
+                                        np.abs(np.array(theirs["com_velocity"]) - C.T @ result.motion.com_velocity[k]).max())
             tau = theirs["tau"]
             worst["pelvis_residual"] = max(worst["pelvis_residual"],
                                            *(abs(tau[c]) for c in osim.root.coordinates))
             for joint in ("ankle_angle", "knee_angle", "hip_flexion", "lumbar_extension"):
                 total = sum(tau[c.path] for c in osim.coordinates if c.joint == joint)
-                j = result.joint(joint)
-                mine_tau = result.tau_total[k, j] - result.tau_contact[k, j]
+                j = result.motion.joint(joint)
+                mine_tau = result.forces.tau_total[k, j] - result.forces.tau_contact[k, j]
                 worst["torque"] = max(worst["torque"], abs(total - mine_tau))
     grf = ours["grf"]
     for name, rec in out["external"].items():
@@ -461,7 +461,7 @@ def test_opensim_reads_the_jump_and_puts_the_bodies_where_we_do(svj):
     assert worst["body"] < 1e-9 and worst["rotation"] < 1e-9 and worst["joint"] < 1e-9
     assert worst["com"] < 1e-9 and worst["com_velocity"] < 1e-9
     assert worst["load"] < 1e-9
-    body_weight = result.summary["body_weight"]
+    body_weight = result.summary.values["body_weight"]
     assert worst["pelvis_residual"] < 1e-6 * body_weight and worst["torque"] < 1e-6 * body_weight
 
 

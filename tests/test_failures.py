@@ -13,7 +13,7 @@ import pytest
 
 from iid_pin import cli
 from iid_pin.io.hdf5 import read_result
-from iid_pin.result import Result
+from iid_pin.result import Forces, Motion, Result, Solve
 from iid_pin.sweep import run as sweep_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,11 +23,12 @@ PROBLEM = ROOT / "problems" / "pedaling.toml"
 def fake_result(status="Solve_Succeeded", converged=True, n=3) -> Result:
     """A tiny consistent Result (one joint, no muscles) standing for a solve."""
     zeros = np.zeros((n, 1))
-    return Result(time=np.linspace(0.0, 1.0, n), joint_names=["crank"], joint_units=["rad"], q=zeros, v=zeros,
-                  a=zeros, tau_muscle=zeros, tau_contact=zeros, tau_reserve=zeros, com_position=np.zeros((n, 3)),
-                  com_velocity=np.zeros((n, 3)), objective=1.0, solver="ipopt", status=status, converged=converged,
-                  iterations=7, wall_time=0.5, n_intervals=n - 1,
-                  constraint_violations={} if converged else {"T cadence / 60 - 1": 0.2})
+    return Result(motion=Motion(time=np.linspace(0.0, 1.0, n), joint_names=["crank"], joint_units=["rad"], q=zeros,
+                                v=zeros, a=zeros, com_position=np.zeros((n, 3)), com_velocity=np.zeros((n, 3))),
+                  forces=Forces(tau_muscle=zeros, tau_contact=zeros, tau_reserve=zeros),
+                  solve=Solve(objective=1.0, solver="ipopt", status=status, converged=converged, iterations=7,
+                              wall_time=0.5, n_intervals=n - 1,
+                              constraint_violations={} if converged else {"T cadence / 60 - 1": 0.2}))
 
 
 def run_cli(*args) -> tuple[int, str, str]:
@@ -100,7 +101,7 @@ def test_not_converged_result_with_slashed_labels_is_written(tmp_path, monkeypat
     target = tmp_path / "p.h5"
     code, printed, errors = run_cli("solve", PROBLEM, "-o", target, "-q")
     assert code == 1, errors
-    assert read_result(target).constraint_violations == {"T cadence / 60 - 1": 0.2}
+    assert read_result(target).solve.constraint_violations == {"T cadence / 60 - 1": 0.2}
     assert "T cadence / 60 - 1: 2.000e-01" in printed
 
 

@@ -13,11 +13,64 @@ from iid_pin.base.errors import UserError
 from iid_pin.io import hdf5
 from iid_pin.base.atomic import atomic_path, temp_path_for
 from iid_pin.io.hdf5 import read_result, write_result
-from iid_pin.result import ARRAY_FIELDS, Result, file_sha256, units_from_model
+from iid_pin.result import (Contacts, Forces, Motion, Muscles, Outputs, Parameters, Provenance, Result, Solve,
+                            Summary, file_sha256, units_from_model)
 
 JOINTS = ["root_x", "root_z", "root_pitch", "ankle_angle", "knee_angle"]
 UNITS = ["m", "m", "rad", "rad", "rad"]
 MUSCLES = ["soleus", "gastrocnemius", "vasti"]
+
+#: Where each field of the schema sits in the nested Result (the test speaks the file's flat names).
+FLAT = {
+    **{k: "motion." + k for k in ("time", "joint_names", "joint_units", "q_units", "q", "v", "a", "com_position",
+                                  "com_velocity")},
+    **{k: "forces." + k for k in ("tau_muscle", "tau_contact", "tau_reserve")},
+    **{"muscle_" + k: "forces.muscles." + k for k in ("force", "strength", "length", "moment_arm")},
+    "muscle_names": "forces.muscles.names", "contact_names": "forces.contacts.names",
+    **{"contact_" + k: "forces.contacts." + k for k in ("force", "moment", "cop")},
+    **{k: "solve." + k for k in ("objective", "objective_terms", "constraint_violations", "solver", "status",
+                                 "converged", "iterations", "wall_time", "transcription", "midpoint_acceleration",
+                                 "n_intervals")},
+    "summary": "summary.values", "summary_units": "summary.units",
+    **{k: "provenance." + k for k in ("problem_text", "problem_path", "reports", "model_path", "model_sha256",
+                                      "subject", "gravity", "notes", "case")},
+    "outputs": "outputs.values",
+    **{"output_" + k: "outputs." + k for k in ("units", "dims", "labels", "descriptions")},
+    "parameters": "parameters.values", **{"parameter_" + k: "parameters." + k for k in ("units", "free", "descriptions")},
+    "outer": "outer",
+}
+ARRAY_FIELDS = ("time", "q", "v", "a", "muscle_force", "muscle_strength", "muscle_length", "muscle_moment_arm",
+                "contact_force", "contact_moment", "contact_cop", "tau_muscle", "tau_contact", "tau_reserve",
+                "com_position", "com_velocity", "gravity")
+RECORDS = {"motion": Motion, "forces": Forces, "forces.muscles": Muscles, "forces.contacts": Contacts,
+           "solve": Solve, "summary": Summary, "provenance": Provenance, "outputs": Outputs, "parameters": Parameters}
+
+
+def build(flat: dict) -> Result:
+    """A Result from the flat field names of FLAT."""
+    parts: dict[str, dict] = {name: {} for name in RECORDS}
+    top = {}
+    for name, value in flat.items():
+        record, _, key = FLAT[name].rpartition(".")
+        (parts[record] if record else top)[key] = value
+    for sub in ("muscles", "contacts"):
+        parts["forces"][sub] = RECORDS["forces." + sub](**parts.pop("forces." + sub))
+    return Result(**top, **{name: RECORDS[name](**fields) for name, fields in parts.items()})
+
+
+def flatten(r: Result) -> dict:
+    """The flat field names of FLAT with their values in ``r``."""
+    out = {}
+    for name, path in FLAT.items():
+        value = r
+        for key in path.split("."):
+            value = getattr(value, key)
+        out[name] = value
+    return out
+
+
+def replace_flat(r: Result, **changes) -> Result:
+    return build(flatten(r) | changes)
 
 
 def make_result(n=9, seed=0, **changes) -> Result:
@@ -52,7 +105,7 @@ def make_result(n=9, seed=0, **changes) -> Result:
         **declared_fields(n, rng),
     )
     fields.update(changes)
-    return Result(**fields)
+    return build(fields)
 
 
 def declared_fields(n, rng) -> dict:
@@ -85,17 +138,18 @@ def declared_fields(n, rng) -> dict:
 
 
 def assert_results_equal(a: Result, b: Result) -> None:
-    for f in dataclasses.fields(Result):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if f.name in ARRAY_FIELDS:
-            assert_arrays_equal(x, y, f.name)
-        elif f.name == "outputs":
-            assert list(x) == list(y), f.name
+    fa, fb = flatten(a), flatten(b)
+    for name in FLAT:
+        x, y = fa[name], fb[name]
+        if name in ARRAY_FIELDS:
+            assert_arrays_equal(x, y, name)
+        elif name == "outputs":
+            assert list(x) == list(y), name
             for key in x:
                 assert_arrays_equal(x[key], y[key], f"outputs[{key!r}]")
         else:
-            assert type(x) is type(y), f.name
-            assert x == y, f.name
+            assert type(x) is type(y), name
+            assert x == y, name
 
 
 def assert_arrays_equal(x, y, what):
@@ -111,14 +165,16 @@ def listing(directory):
 # ---------------------------------------------------------------------------- Result itself
 def test_result_helpers_and_derived_units():
     r = make_result()
-    assert r.n_nodes == 9 and r.nq == r.nv == 5 and r.n_muscles == 3 and r.n_contacts == 1
-    assert r.joint("knee_angle") == 4 and r.muscle("vasti") == 2 and r.contact("foot") == 0
+    assert r.n_nodes == 9 and r.motion.nq == r.motion.nv == 5
+    assert r.forces.muscles.count == 3 and r.forces.contacts.count == 1
+    assert r.motion.joint("knee_angle") == 4 and r.forces.muscles.index("vasti") == 2
+    assert r.forces.contacts.index("foot") == 0
     with pytest.raises(KeyError, match="ankle_angle"):  # the message lists the known names
-        r.joint("elbow_flex")
-    assert r.generalized_force_units == ["N", "N", "N m", "N m", "N m"]
-    assert r.velocity_units[0] == "m/s" and r.acceleration_units[2] == "rad/s^2"
-    assert r.moment_arm_units == ["1", "1", "m", "m", "m"]
-    np.testing.assert_allclose(r.tau_total, r.tau_muscle + r.tau_contact + r.tau_reserve)
+        r.motion.joint("elbow_flex")
+    assert r.motion.generalized_force_units == ["N", "N", "N m", "N m", "N m"]
+    assert r.motion.velocity_units[0] == "m/s" and r.motion.acceleration_units[2] == "rad/s^2"
+    assert r.motion.moment_arm_units == ["1", "1", "m", "m", "m"]
+    np.testing.assert_allclose(r.forces.tau_total, r.forces.tau_muscle + r.forces.tau_contact + r.forces.tau_reserve)
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.status = "changed"
 
@@ -128,7 +184,7 @@ def test_result_without_muscles_or_contacts_gets_empty_arrays():
                     muscle_moment_arm=None, contact_names=[], contact_force=None, contact_moment=None,
                     contact_cop=None, tau_muscle=np.zeros((9, 5)))
     r.validate()
-    assert r.muscle_moment_arm.shape == (9, 0, 5) and r.contact_cop.shape == (9, 0, 3)
+    assert r.forces.muscles.moment_arm.shape == (9, 0, 5) and r.forces.contacts.cop.shape == (9, 0, 3)
 
 
 @pytest.mark.parametrize("changes, field", [
@@ -186,17 +242,17 @@ def test_declared_fields_are_normalized():
                     parameter_free={"crank_length": np.int8(1)}, parameter_descriptions={},
                     reports=("jump",), n=3, n_intervals=2)
     r.validate()
-    assert r.outputs["crank_angle"].dtype == np.float64
-    assert r.output_dims == {"crank_angle": ["node"]} and r.reports == ["jump"]
-    assert r.parameters == {"crank_length": 1.0} and type(r.parameters["crank_length"]) is float
-    assert r.parameter_free["crank_length"] is True
-    assert r.output_descriptions == {"crank_angle": ""} and r.parameter_descriptions == {"crank_length": ""}
+    assert r.outputs.values["crank_angle"].dtype == np.float64
+    assert r.outputs.dims == {"crank_angle": ["node"]} and r.provenance.reports == ["jump"]
+    assert r.parameters.values == {"crank_length": 1.0} and type(r.parameters.values["crank_length"]) is float
+    assert r.parameters.free["crank_length"] is True
+    assert r.outputs.descriptions == {"crank_angle": ""} and r.parameters.descriptions == {"crank_length": ""}
 
 
 def test_results_without_declared_fields_still_valid():
     r = make_result(outputs={}, output_units={}, output_dims={}, output_labels={}, output_descriptions={},
                     parameters={}, parameter_units={}, parameter_free={}, parameter_descriptions={}, reports=[])
-    assert r.validate() is r and r.outputs == {} and r.reports == []
+    assert r.validate() is r and r.outputs.values == {} and r.provenance.reports == []
 
 
 def test_units_from_model_per_joint_type():
@@ -218,7 +274,7 @@ def test_round_trip_every_field_equal(tmp_path):
     assert write_result(path, r) == path
     back = read_result(path)
     assert_results_equal(r, back)
-    assert np.isnan(back.contact_cop[-1]).all() and np.isfinite(back.contact_cop[0]).all()
+    assert np.isnan(back.forces.contacts.cop[-1]).all() and np.isfinite(back.forces.contacts.cop[0]).all()
     assert listing(tmp_path) == ["run.h5"]
 
 
@@ -245,10 +301,10 @@ def test_rnea_recheck_from_file(tmp_path):
     names = [model.names[i] for i in range(1, model.njoints)]
     assert names == JOINTS
     base = make_result(seed=5)
-    rnea = np.array([pin.rnea(model, data, q, v, a) for q, v, a in zip(base.q, base.v, base.a)])
-    r = dataclasses.replace(base, tau_reserve=rnea - base.tau_muscle - base.tau_contact,
-                            model_path=str(urdf), model_sha256=file_sha256(urdf),
-                            gravity=model.gravity.linear.copy(), subject={})
+    rnea = np.array([pin.rnea(model, data, q, v, a) for q, v, a in zip(base.motion.q, base.motion.v, base.motion.a)])
+    r = replace_flat(base, tau_reserve=rnea - base.forces.tau_muscle - base.forces.tau_contact,
+                     model_path=str(urdf), model_sha256=file_sha256(urdf), gravity=model.gravity.linear.copy(),
+                     subject={})
     path = tmp_path / "hopper.h5"
     write_result(path, r)
 
@@ -283,12 +339,12 @@ def test_round_trip_declared_outputs_parameters_reports(tmp_path):
     write_result(path, r)
     back = read_result(path)
     assert_results_equal(r, back)
-    assert back.outputs["segment_force"].shape == (9, 2, 3) and back.outputs["activation"].shape == (9, 0)
-    assert np.isnan(back.outputs["loop_drift_foot"][0]).all()
-    assert back.output_labels["metabolic_power"] == MUSCLES and "crank_angle" not in back.output_labels
-    assert back.output_descriptions["loop_drift_foot"] == ""
-    assert back.parameter_free == {"crank_length": False, "seat_height": True}
-    assert back.reports == ["jump", "pedaling"]
+    assert back.outputs.values["segment_force"].shape == (9, 2, 3) and back.outputs.values["activation"].shape == (9, 0)
+    assert np.isnan(back.outputs.values["loop_drift_foot"][0]).all()
+    assert back.outputs.labels["metabolic_power"] == MUSCLES and "crank_angle" not in back.outputs.labels
+    assert back.outputs.descriptions["loop_drift_foot"] == ""
+    assert back.parameters.free == {"crank_length": False, "seat_height": True}
+    assert back.provenance.reports == ["jump", "pedaling"]
     with h5py.File(path, "r") as f:  # the layout seen without iid_pin
         power = f["/outputs/metabolic_power"]
         assert power.shape == (9, 3) and power.attrs["unit"] == "W"
@@ -331,11 +387,11 @@ def test_any_label_is_stored_and_read_back(tmp_path):
     write_result(path, r)
     back = read_result(path)
     assert_results_equal(r, back)
-    assert list(back.constraint_violations) == list(r.constraint_violations)
+    assert list(back.solve.constraint_violations) == list(r.solve.constraint_violations)
     with h5py.File(path, "r") as f:
         g = f["/solver/constraint_violations"]
         found = {hdf5.key_of(name, ds): ds[()] for name, ds in g.items()}
-        assert found == r.constraint_violations
+        assert found == r.solve.constraint_violations
         assert all(("/" not in name and name != ".") for name in g)
         assert "key" not in g["dynamics"].attrs       # plain labels are written as before
         assert g[hdf5.dataset_name("T cadence / 60 - 1")].attrs["key"] == "T cadence / 60 - 1"
@@ -373,9 +429,9 @@ def test_read_version_1_0_file(tmp_path):
     write_result(path, r)
     as_version_1_0(path)
     back = read_result(path)
-    assert back.outputs == {} and back.parameters == {} and back.reports == []
+    assert back.outputs.values == {} and back.parameters.values == {} and back.provenance.reports == []
     empty = {name: {} for name in declared_fields(9, np.random.default_rng(0))} | {"reports": []}
-    assert_results_equal(dataclasses.replace(r, **empty), back)
+    assert_results_equal(replace_flat(r, **empty), back)
 
 
 @pytest.mark.parametrize("key", ["/outputs", "/parameters", "/problem/reports"])
@@ -602,4 +658,4 @@ def test_labels_of_files_before_1_4_are_their_names(tmp_path):
         assert g["grade_%25"].attrs["key"] == "grade_%"
         g.move("grade_%25", "grade_%")
         del g["grade_%"].attrs["key"]
-    assert read_result(path).summary == {"grade_%": 4.8}
+    assert read_result(path).summary.values == {"grade_%": 4.8}

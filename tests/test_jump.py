@@ -38,7 +38,7 @@ def svja():
 @pytest.mark.parametrize("which", ["svj", "svja"])
 def test_jump_converges_in_human_range(which, request):
     result, _ = request.getfixturevalue(which)
-    s = result.summary
+    s = result.summary.values
     assert result.converged, result.status
     assert 0.3 <= s["push_off_time"] <= 0.8
     assert 0.2 <= s["jump_height"] <= 0.6
@@ -51,11 +51,11 @@ def test_every_node_satisfies_the_physics(which, request):
     result, built = request.getfixturevalue(which)
     tol = 1e-6
     # muscle forces within 0 <= f <= N
-    assert np.all(result.muscle_force >= -tol * result.muscle_strength.max())
+    assert np.all(result.forces.muscles.force >= -tol * result.forces.muscles.strength.max())
     max_force = np.array([m.max_isometric_force for m in built.human.muscles])
-    assert np.all(result.muscle_force <= result.muscle_strength + 1e-6 * max_force)
-    force = result.contact_force[:, 0, :]
-    bw = result.summary["body_weight"]
+    assert np.all(result.forces.muscles.force <= result.forces.muscles.strength + 1e-6 * max_force)
+    force = result.forces.contacts.force[:, 0, :]
+    bw = result.summary.values["body_weight"]
     assert np.all(force[:, 2] >= -1e-6 * bw)
     assert np.all(np.abs(force[:, 0]) <= 0.8 * force[:, 2] + 1e-6 * bw)
     # centre of pressure between heel and toe wherever the foot is loaded
@@ -66,34 +66,34 @@ def test_every_node_satisfies_the_physics(which, request):
     heel_x = data.oMf[model.getFrameId("heel")].translation[0]   # the foot is flat at q = 0
     toe_x = data.oMf[model.getFrameId("toe")].translation[0]
     loaded = force[:, 2] > 0.05 * bw
-    assert np.all(result.q[:, result.joint("root_pitch")] >= -1e-8)   # the heel only rises
-    cop = result.contact_cop[loaded, 0, 0]
+    assert np.all(result.motion.q[:, result.motion.joint("root_pitch")] >= -1e-8)   # the heel only rises
+    cop = result.forces.contacts.cop[loaded, 0, 0]
     assert np.all(cop >= heel_x - 1e-6) and np.all(cop <= toe_x + 1e-6)
     # numeric Pinocchio's inverse dynamics equals the exported generalized forces
-    total = result.tau_total
+    total = result.forces.tau_total
     for k in range(result.n_nodes):
-        tau = pin.rnea(model, data, result.q[k], result.v[k], result.a[k])
+        tau = pin.rnea(model, data, result.motion.q[k], result.motion.v[k], result.motion.a[k])
         scale = max(np.max(np.abs(tau)), 1.0)
         assert np.max(np.abs(tau - total[k])) <= 1e-6 * scale, k
     # the only generalized force on the root joints is the contact
-    root = [result.joint(n) for n in ("root_x", "root_z", "root_pitch")]
-    assert np.allclose(result.tau_muscle[:, root], 0.0, atol=1e-9)
-    assert np.all(np.abs(result.tau_reserve) < 1e-12)
+    root = [result.motion.joint(n) for n in ("root_x", "root_z", "root_pitch")]
+    assert np.allclose(result.forces.tau_muscle[:, root], 0.0, atol=1e-9)
+    assert np.all(np.abs(result.forces.tau_reserve) < 1e-12)
 
 
 def test_static_start_and_takeoff(svj):
     result, _ = svj
-    free = [result.joint(n) for n in ("root_pitch", "ankle_angle", "knee_angle", "hip_flexion", "lumbar_extension")]
-    assert np.allclose(result.v[0, free], 0.0, atol=1e-6)
-    assert np.allclose(result.a[0, free], 0.0, atol=1e-5)
-    assert np.degrees(result.q[0, result.joint("knee_angle")]) == pytest.approx(-90.0, abs=1e-6)
-    bw = result.summary["body_weight"]
-    assert result.contact_force[0, 0, 2] == pytest.approx(bw, rel=1e-5)   # statically held
-    assert result.contact_force[-1, 0, 2] == pytest.approx(0.0, abs=1e-5 * bw)
+    free = [result.motion.joint(n) for n in ("root_pitch", "ankle_angle", "knee_angle", "hip_flexion", "lumbar_extension")]
+    assert np.allclose(result.motion.v[0, free], 0.0, atol=1e-6)
+    assert np.allclose(result.motion.a[0, free], 0.0, atol=1e-5)
+    assert np.degrees(result.motion.q[0, result.motion.joint("knee_angle")]) == pytest.approx(-90.0, abs=1e-6)
+    bw = result.summary.values["body_weight"]
+    assert result.forces.contacts.force[0, 0, 2] == pytest.approx(bw, rel=1e-5)   # statically held
+    assert result.forces.contacts.force[-1, 0, 2] == pytest.approx(0.0, abs=1e-5 * bw)
 
 
 def test_arm_swing_raises_the_rise_of_the_com(svj, svja):
-    gain = svja[0].summary["jump_height"] / svj[0].summary["jump_height"] - 1
+    gain = svja[0].summary.values["jump_height"] / svj[0].summary.values["jump_height"] - 1
     assert gain >= 0.02, gain
 
 
@@ -102,14 +102,14 @@ def test_arm_swing_gain_in_the_seed_range(svj, svja):
     take-off COM (~8 cm) with only 6 % more rise above standing (~2 cm) would need a lower take-off
     velocity, the opposite of what arm swing does, so the seed's jump height is its criterion, the apex
     height Y_COM + V_COM^2/2g. Compared the same way, our gain must lie in the issue's 2-20 %."""
-    gain = svja[0].summary["apex_com_height"] / svj[0].summary["apex_com_height"] - 1
+    gain = svja[0].summary.values["apex_com_height"] / svj[0].summary.values["apex_com_height"] - 1
     assert 0.02 <= gain <= 0.20, gain
 
 
 def test_regularization_is_a_small_share(svj):
     result, _ = svj
-    regularization = sum(v for k, v in result.objective_terms.items() if k != "jump_height")
-    assert 0 < regularization < 0.02 * abs(result.objective)
+    regularization = sum(v for k, v in result.solve.objective_terms.items() if k != "jump_height")
+    assert 0 < regularization < 0.02 * abs(result.solve.objective)
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +131,7 @@ def test_bspline_with_25_control_points_stays_a_little_below_hermite_simpson(nam
     reference, _ = request.getfixturevalue(name)
     other = other_transcriptions[name, "bspline"]
     assert other.converged, other.status
-    assert 0.90 < other.objective / reference.objective < 1.0
+    assert 0.90 < other.solve.objective / reference.solve.objective < 1.0
 
 
 @pytest.mark.parametrize("name", ["svj", "svja"])
@@ -143,7 +143,7 @@ def test_trapezoidal_approaches_hermite_simpson_from_below(name, other_transcrip
     reference, _ = request.getfixturevalue(name)
     other = other_transcriptions[name, "trapezoidal"]
     assert other.converged, other.status
-    assert 0.94 < other.objective / reference.objective < 1.0
+    assert 0.94 < other.solve.objective / reference.solve.objective < 1.0
 
 
 @pytest.mark.parametrize("name", ["svj", "svja"])
@@ -153,9 +153,9 @@ def test_takeoff_momentum_comes_from_the_floor(name, method, other_transcription
     the take-off instant's acceleration over the last interval would create momentum the floor never
     gave (trapezoidal did, ~47 cm of apex); allow 1 % quadrature error that way, 5 % the other."""
     result = request.getfixturevalue(name)[0] if method == "hermite_simpson" else other_transcriptions[name, method]
-    bw = result.summary["body_weight"]
-    impulse = np.trapezoid(result.contact_force[:, 0, 2] - bw, result.time)
-    momentum = bw / np.linalg.norm(result.gravity) * result.com_velocity[-1, 2]
+    bw = result.summary.values["body_weight"]
+    impulse = np.trapezoid(result.forces.contacts.force[:, 0, 2] - bw, result.motion.time)
+    momentum = bw / np.linalg.norm(result.provenance.gravity) * result.motion.com_velocity[-1, 2]
     assert 0.95 * impulse <= momentum <= 1.01 * impulse, (momentum, impulse)
 
 
@@ -172,7 +172,7 @@ PUSH_OFF = pytest.mark.xfail(
 def test_transcriptions_agree_on_push_off_time(name, method, other_transcriptions, request):
     reference, _ = request.getfixturevalue(name)
     other = other_transcriptions[name, method]
-    assert other.summary["push_off_time"] == pytest.approx(reference.summary["push_off_time"], rel=0.05)
+    assert other.summary.values["push_off_time"] == pytest.approx(reference.summary.values["push_off_time"], rel=0.05)
 
 
 def test_cli_writes_result_and_summary(tmp_path, capsys):
@@ -183,9 +183,9 @@ def test_cli_writes_result_and_summary(tmp_path, capsys):
     for words in ("push-off time", "jump height", "peak vertical GRF", "iterations", "wall time", "iter "):
         assert words in printed
     back = read_result(out)
-    assert back.converged and back.n_intervals == 20
-    assert back.problem_text == (ROOT / "problems" / "svj.toml").read_text()
-    assert len(back.model_sha256) == 64
+    assert back.converged and back.solve.n_intervals == 20
+    assert back.provenance.problem_text == (ROOT / "problems" / "svj.toml").read_text()
+    assert len(back.provenance.model_sha256) == 64
 
 
 def test_compiled_and_virtual_machine_solves_agree(tmp_path, capsys):
@@ -196,8 +196,8 @@ def test_compiled_and_virtual_machine_solves_agree(tmp_path, capsys):
         assert main(["solve", str(ROOT / "problems" / "svj.toml"), "-o", str(out), "--intervals", "12", "-q", *flags]) == 0
         results.append(read_result(out))
     compiled, interpreted = results
-    assert compiled.objective == pytest.approx(interpreted.objective, rel=1e-7)
-    np.testing.assert_allclose(compiled.q, interpreted.q, atol=1e-6)
+    assert compiled.solve.objective == pytest.approx(interpreted.solve.objective, rel=1e-7)
+    np.testing.assert_allclose(compiled.motion.q, interpreted.motion.q, atol=1e-6)
 
 
 @pytest.mark.parametrize("intervals", ["10", "30"])   # 30: stopped during the coarse warm-start solve
@@ -217,7 +217,7 @@ def test_interrupted_solve_writes_last_iterate(tmp_path, monkeypatch, capsys, in
     assert code == 1
     back = read_result(out)
     assert not back.converged and back.status == "Interrupted_By_User"
-    assert back.iterations <= 6
+    assert back.solve.iterations <= 6
 
 
 def test_infeasible_task_exit_1_with_worst_constraints(tmp_path, capsys):
@@ -246,12 +246,12 @@ def test_reserve_torques_only_where_asked_and_reported(tmp_path):
     spec = load_problem(path, intervals=10)
     result, _ = solve_problem(spec, out=None)
     assert result.converged
-    lumbar = result.joint("lumbar_extension")
-    others = [i for i in range(result.nv) if i != lumbar]
-    assert np.all(result.tau_reserve[:, others] == 0.0)
-    assert np.max(np.abs(result.tau_reserve[:, lumbar])) <= 50.0 + 1e-6
-    assert result.objective_terms["reserve_torques"] >= 0.0
-    assert sum(result.objective_terms.values()) == pytest.approx(result.objective, rel=1e-9)
+    lumbar = result.motion.joint("lumbar_extension")
+    others = [i for i in range(result.motion.nv) if i != lumbar]
+    assert np.all(result.forces.tau_reserve[:, others] == 0.0)
+    assert np.max(np.abs(result.forces.tau_reserve[:, lumbar])) <= 50.0 + 1e-6
+    assert result.solve.objective_terms["reserve_torques"] >= 0.0
+    assert sum(result.solve.objective_terms.values()) == pytest.approx(result.solve.objective, rel=1e-9)
 
 
 def test_takeoff_without_rotation_holds_the_angular_momentum(tmp_path):
@@ -270,11 +270,11 @@ def test_takeoff_without_rotation_holds_the_angular_momentum(tmp_path):
     data = model.createData()
 
     def spin(result):
-        return pin.computeCentroidalMomentum(model, data, result.q[-1], result.v[-1]).angular[1]
+        return pin.computeCentroidalMomentum(model, data, result.motion.q[-1], result.motion.v[-1]).angular[1]
 
     assert abs(spin(held)) <= 0.5 + 1e-6
     assert abs(spin(free)) > 2.0
-    np.testing.assert_allclose(held.outputs["angular_momentum"][-1, 1], spin(held), atol=1e-9)
+    np.testing.assert_allclose(held.outputs.values["angular_momentum"][-1, 1], spin(held), atol=1e-9)
 
 
 def test_a_urdf_name_with_dots_compiles(tmp_path):

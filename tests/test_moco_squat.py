@@ -140,11 +140,11 @@ def test_squat_to_stand_boundary_conditions_and_bounds():
                         overrides=["solver.compile=false"])
     result, _ = solve_problem(spec, out=None, warm_start=False)
     assert result.converged
-    j = {n: result.joint_names.index(n) for n in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")}
-    assert [result.q[0, j[n]] for n in j] == [-2.0, -2.0, -0.5]
-    assert np.abs(result.q[-1]).max() < 1e-8 and np.abs(result.v[[0, -1]]).max() < 1e-8
-    assert np.abs(result.a[0]).max() > 1.0
-    ankle = result.q[:, j["ankle_angle_r"]]
+    j = {n: result.motion.joint_names.index(n) for n in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")}
+    assert [result.motion.q[0, j[n]] for n in j] == [-2.0, -2.0, -0.5]
+    assert np.abs(result.motion.q[-1]).max() < 1e-8 and np.abs(result.motion.v[[0, -1]]).max() < 1e-8
+    assert np.abs(result.motion.a[0]).max() > 1.0
+    ankle = result.motion.q[:, j["ankle_angle_r"]]
     assert ankle.min() >= -0.5 - 1e-7 and np.sum(ankle < -0.4999) >= 2
 
 
@@ -201,7 +201,7 @@ def test_squat_to_stand_reaches_mocos_optimum_on_our_model():
         spec = load_problem(PROBLEM, intervals=25, overrides=[f'transcription.midpoint_acceleration="{setting}"'])
         result, _ = solve_problem(spec, out=None, warm_start=False)
         assert result.converged
-        objective[setting] = result.objective
+        objective[setting] = result.solve.objective
     assert objective["free"] == pytest.approx(0.130019, rel=5e-3)
     assert objective["linear"] > 1.03 * objective["free"]
 
@@ -235,7 +235,7 @@ def test_moco_solution_as_our_guess(tmp_path):
     guess = guess_from_moco(path, template, built.joint_names, names, accelerations={"knee_angle_r": out["a"][knee]})
     assert np.allclose(guess.a[knee], out["a"][knee]) and np.allclose(guess.q, out["q"])
     again = build_problem(spec, guess=guess)
-    assert float(ca.Function("f", [again.nlp["x"]], [again.nlp["f"]])(again.x0)) == pytest.approx(result.objective, rel=1e-9)
+    assert float(ca.Function("f", [again.nlp["x"]], [again.nlp["f"]])(again.x0)) == pytest.approx(result.solve.objective, rel=1e-9)
 
 
 def test_bench_table_compares_against_mocos_row():

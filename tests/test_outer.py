@@ -125,18 +125,18 @@ def test_outer_max_max_on_dask_equals_the_epigraph_nlp(tmp_path, capsys):
     assert "on 2 Dask worker processes" in printed and printed.count("  outer ") >= 20
     back = read_result(out)
     h = back.outer
-    assert back.solver == "complex" and back.converged and back.status == "Converged"
-    assert h.value == pytest.approx(single.objective, rel=1e-5)
-    assert back.parameters["assist_elbow"] == pytest.approx(single.parameters["assist_elbow"], abs=1e-3)
-    assert h.value == pytest.approx(np.max(back.muscle_force / back.muscle_strength), rel=1e-12)
+    assert back.solve.solver == "complex" and back.converged and back.status == "Converged"
+    assert h.value == pytest.approx(single.solve.objective, rel=1e-5)
+    assert back.parameters.values["assist_elbow"] == pytest.approx(single.parameters.values["assist_elbow"], abs=1e-3)
+    assert h.value == pytest.approx(np.max(back.forces.muscles.force / back.forces.muscles.strength), rel=1e-12)
     # failed inner solves are implicit-constraint violations: NaN, with the inner status kept
     failed = np.isnan(h.point_values)
     assert failed.any() and all(s != "Solve_Succeeded" for s, bad in zip(h.point_status, failed) if bad)
     k = 4
-    assert h.vertices.shape == (back.iterations + 1, k, 2) and h.values.shape == (back.iterations + 1, k)
+    assert h.vertices.shape == (back.solve.iterations + 1, k, 2) and h.values.shape == (back.solve.iterations + 1, k)
     assert not np.isnan(h.values).any() and h.evaluations[-1] == len(h.points) <= 400
     np.testing.assert_array_equal(h.vertices[-1].min(axis=0) >= h.lower, True)
-    assert back.parameter_free == {"assist_shoulder": True, "assist_elbow": True}
+    assert back.parameters.free == {"assist_shoulder": True, "assist_elbow": True}
 
     # the same seed in this process gives the same run: warm starts do not depend on where a batch ran
     here = solve_outer(load_problem(_write(tmp_path, "muscle_effort", _outer("max_max", workers=0),
@@ -150,10 +150,10 @@ def test_outer_smooth_criterion_equals_the_free_parameter_nlp(tmp_path):
     single = _single_nlp(tmp_path, "muscle_activity")
     result = solve_outer(load_problem(_write(tmp_path, "muscle_activity", _outer("objective", workers=0))))
     assert result.converged
-    assert result.outer.value == pytest.approx(single.objective, rel=1e-6)
+    assert result.outer.value == pytest.approx(single.solve.objective, rel=1e-6)
     for name in ("assist_shoulder", "assist_elbow"):
-        assert result.parameters[name] == pytest.approx(single.parameters[name], abs=2e-3)
-    assert result.objective == result.outer.value
+        assert result.parameters.values[name] == pytest.approx(single.parameters.values[name], abs=2e-3)
+    assert result.solve.objective == result.outer.value
 
 
 def test_warm_start_comes_from_the_nearest_design():
@@ -182,8 +182,8 @@ def test_interrupted_outer_loop_writes_the_best_vertex(tmp_path, monkeypatch):
     out = tmp_path / "stopped.h5"
     assert main(["solve", str(path), "-o", str(out), "-q"]) == 1
     back = read_result(out)
-    assert back.solver == "complex" and not back.converged and back.status == "Interrupted_By_User"
-    assert back.iterations == 3 and back.outer.vertices.shape[0] == 4
+    assert back.solve.solver == "complex" and not back.converged and back.status == "Interrupted_By_User"
+    assert back.solve.iterations == 3 and back.outer.vertices.shape[0] == 4
     assert back.outer.value == np.nanmin(back.outer.point_values) == back.outer.values[-1].min()
 
 

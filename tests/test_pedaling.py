@@ -33,14 +33,14 @@ def solved(tmp_path_factory):
 
 def _law(result) -> np.ndarray:
     """The seed's crank moment M(t) = M_offset + (M_offset − M_DPtop) sin(4πf t + α_M), M_offset = P/(2πf)."""
-    p = result.parameters
+    p = result.parameters.values
     f = p["cadence"] / 60.0
     offset = p["power"] / (2 * math.pi * f)
-    return offset + (offset - p["M_DPtop"]) * np.sin(4 * math.pi * f * result.time + p["alpha_M"])
+    return offset + (offset - p["M_DPtop"]) * np.sin(4 * math.pi * f * result.motion.time + p["alpha_M"])
 
 
 def _series(result, t) -> np.ndarray:
-    p = result.parameters
+    p = result.parameters.values
     w = 2 * math.pi * p["cadence"] / 60.0
     return sum(p[f"pedal_angle_r_A{i + 1}"] * np.cos(i * w * t) + p[f"pedal_angle_r_B{i + 1}"] * np.sin(i * w * t)
                for i in range(3))
@@ -57,9 +57,9 @@ def test_solves_and_prints_the_pedaling_summary(solved):
     for label in ("cadence", "mean crank power", "peak crank moment", "at crank angle", "pedal-angle range",
                   "criterion", "iterations", "wall time", "knee flexion at BDC"):
         assert label in printed, label
-    s = result.summary
+    s = result.summary.values
     assert s["cadence"] == pytest.approx(94.7, rel=1e-9)
-    assert s["criterion"] == pytest.approx(result.objective)
+    assert s["criterion"] == pytest.approx(result.solve.objective)
     assert 25.0 <= s["knee_flexion_bdc"] <= 35.0
     assert 45.0 < s["peak_after_tdc"] < 135.0          # the peak lies in a downstroke
     assert s["right_leg_work_share"] == pytest.approx(0.5, abs=1e-3)
@@ -70,7 +70,7 @@ def test_feet_stay_on_the_pedals_at_every_point(solved):
     _, _, result, model = solved
     data = model.createData()
     worst = 0.0
-    for q in result.q:
+    for q in result.motion.q:
         pin.framesForwardKinematics(model, data, q)
         for s in SIDES:
             cleat, pedal = data.oMf[model.getFrameId(f"cleat_{s}")], data.oMf[model.getFrameId(f"pedal_body_{s}")]
@@ -85,36 +85,36 @@ def test_crank_moment_of_the_pedal_forces_follows_the_law_and_gives_the_power(so
     pedal = − the pedal's force on the foot) equals the law at every point; its mean power is the condition's."""
     _, _, result, model = solved
     data = model.createData()
-    moment = np.zeros(len(result.time))
-    for k, q in enumerate(result.q):
+    moment = np.zeros(len(result.motion.time))
+    for k, q in enumerate(result.motion.q):
         pin.forwardKinematics(model, data, q)
         for s in SIDES:
             arm = data.oMi[model.getJointId(f"pedal_{s}")].translation - data.oMi[model.getJointId("crank")].translation
-            force = -result.outputs[f"pedal_{s}_force_on_b"][k]
+            force = -result.outputs.values[f"pedal_{s}_force_on_b"][k]
             moment[k] += arm[2] * force[0] - arm[0] * force[2]     # y component of arm × force
     np.testing.assert_allclose(moment, _law(result), atol=1e-6 * 240)
-    np.testing.assert_allclose(result.outputs["crank_moment"], moment, atol=1e-9)
-    velocity = result.v[:, result.joint("crank")]
+    np.testing.assert_allclose(result.outputs.values["crank_moment"], moment, atol=1e-9)
+    velocity = result.motion.v[:, result.motion.joint("crank")]
     np.testing.assert_allclose(velocity, 2 * math.pi * 94.7 / 60, rtol=1e-12)
-    power = _simpson_mean(result.time, moment * velocity)
+    power = _simpson_mean(result.motion.time, moment * velocity)
     assert power == pytest.approx(239.5, rel=5e-3)
-    assert result.summary["mean_crank_power"] == pytest.approx(239.5, rel=5e-3)
+    assert result.summary.values["mean_crank_power"] == pytest.approx(239.5, rel=5e-3)
     # tangential pedal forces times the crank length make the same moment
-    tangential = result.outputs["pedal_force_tangential"].sum(axis=1)
+    tangential = result.outputs.values["pedal_force_tangential"].sum(axis=1)
     np.testing.assert_allclose(0.170 * tangential, moment, atol=1e-6 * 240)
 
 
 def test_pedal_angle_is_the_fourier_series_left_half_a_revolution_later(solved):
     _, _, result, _ = solved
-    t = result.time
+    t = result.motion.time
     T = t[-1]
-    crank = result.q[:, result.joint("crank")]
-    right = crank + result.q[:, result.joint("pedal_r")]
-    left = crank + result.q[:, result.joint("pedal_l")]
+    crank = result.motion.q[:, result.motion.joint("crank")]
+    right = crank + result.motion.q[:, result.motion.joint("pedal_r")]
+    left = crank + result.motion.q[:, result.motion.joint("pedal_l")]
     np.testing.assert_allclose(right, _series(result, t), atol=1e-10)
     np.testing.assert_allclose(left, _series(result, t + T / 2), atol=1e-10)
-    np.testing.assert_allclose(result.outputs["pedal_angle"], np.degrees(np.stack([right, left], axis=1)), atol=1e-9)
-    assert result.parameters["pedal_angle_r_B1"] == 0.0
+    np.testing.assert_allclose(result.outputs.values["pedal_angle"], np.degrees(np.stack([right, left], axis=1)), atol=1e-9)
+    assert result.parameters.values["pedal_angle_r_B1"] == 0.0
 
 
 def test_joint_torques_recheck_against_pinocchio_rnea(solved):
@@ -124,50 +124,50 @@ def test_joint_torques_recheck_against_pinocchio_rnea(solved):
     data = model.createData()
     law = _law(result)
     crank = model.joints[model.getJointId("crank")].idx_v
-    for k in range(0, len(result.time), 3):
-        q, v, a = result.q[k], result.v[k], result.a[k]
-        tau = result.muscle_moment_arm[k].T @ result.muscle_force[k]
+    for k in range(0, len(result.motion.time), 3):
+        q, v, a = result.motion.q[k], result.motion.v[k], result.motion.a[k]
+        tau = result.forces.muscles.moment_arm[k].T @ result.forces.muscles.force[k]
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)
         for s in SIDES:
-            wrench = np.concatenate([result.outputs[f"pedal_{s}_force_on_b"][k],
-                                     result.outputs[f"pedal_{s}_moment_on_b"][k]])
+            wrench = np.concatenate([result.outputs.values[f"pedal_{s}_force_on_b"][k],
+                                     result.outputs.values[f"pedal_{s}_moment_on_b"][k]])
             j_foot = pin.getFrameJacobian(model, data, model.getFrameId(f"cleat_{s}"), LWA)
             j_pedal = pin.getFrameJacobian(model, data, model.getFrameId(f"pedal_body_{s}"), LWA)
             tau = tau + (j_foot - j_pedal).T @ wrench
         tau[crank] -= law[k]
         rnea = pin.rnea(model, data, q, v, a)
         np.testing.assert_allclose(rnea, tau, atol=1e-6 * 685.0)
-        np.testing.assert_allclose(result.tau_muscle[k] + result.tau_contact[k], rnea, atol=1e-8 * 685.0)
+        np.testing.assert_allclose(result.forces.tau_muscle[k] + result.forces.tau_contact[k], rnea, atol=1e-8 * 685.0)
         # the pedals are free on their spindles: no moment between a foot and its pedal about y
         for s in SIDES:
-            assert abs(result.outputs[f"pedal_{s}_moment_on_b"][k][1]) < 1e-6
+            assert abs(result.outputs.values[f"pedal_{s}_moment_on_b"][k][1]) < 1e-6
 
 
 def test_legs_share_the_work_half_a_revolution_apart(solved):
     """The problem is the same with the legs swapped half a revolution later, and so is its optimum: the left
     leg's muscle forces are the right leg's shifted by T/2."""
     _, _, result, _ = solved
-    names = result.muscle_names
+    names = result.forces.muscles.names
     right = [i for i, n in enumerate(names) if n.endswith("_r")]
     left = [names.index(names[i][:-2] + "_l") for i in right]
     half = INTERVALS                     # Hermite–Simpson: 2N + 1 points, half a revolution = N points
-    f = result.muscle_force
+    f = result.forces.muscles.force
     np.testing.assert_allclose(f[half:, left], f[:half + 1, right], atol=1e-3 * f.max())
 
 
 def test_hdf5_holds_the_pedaling_outputs_with_units(solved):
     _, _, result, _ = solved
-    n = len(result.time)
+    n = len(result.motion.time)
     expected = {"crank_angle": ("deg", (n,)), "pedal_angle": ("deg", (n, 2)), "crank_moment": ("N m", (n,)),
                 "crank_power": ("W", (n,)), "pedal_force_normal": ("N", (n, 2)), "pedal_force_tangential": ("N", (n, 2)),
                 "joint_angles": ("deg", (n, 6)), "muscles_activation": ("1", (n, 18))}
     for name, (unit, shape) in expected.items():
-        assert result.output_units[name] == unit and result.outputs[name].shape == shape, name
-    assert result.output_labels["pedal_force_normal"] == ["right", "left"]
-    assert result.muscle_force.shape == (n, 18) and len(result.muscle_names) == 18
-    activation = result.outputs["muscles_activation"]
-    np.testing.assert_allclose(activation, result.muscle_force / result.muscle_strength, atol=1e-9)
+        assert result.outputs.units[name] == unit and result.outputs.values[name].shape == shape, name
+    assert result.outputs.labels["pedal_force_normal"] == ["right", "left"]
+    assert result.forces.muscles.force.shape == (n, 18) and len(result.forces.muscles.names) == 18
+    activation = result.outputs.values["muscles_activation"]
+    np.testing.assert_allclose(activation, result.forces.muscles.force / result.forces.muscles.strength, atol=1e-9)
     assert activation.max() <= 1.0 + 1e-6
 
 
@@ -182,9 +182,9 @@ def test_max_max_criterion_in_the_same_nlp(tmp_path):
     out = tmp_path / "max_max.h5"
     assert main(["solve", str(path), "--intervals", "6", "--no-compile", "-q", "-o", str(out)]) == 0
     result = read_result(out)
-    peak = result.outputs["muscles_activation"].max()
-    assert result.objective == pytest.approx(peak, abs=1e-6)
-    np.testing.assert_allclose(result.outputs["crank_moment"], _law(result), atol=1e-6 * 240)
+    peak = result.outputs.values["muscles_activation"].max()
+    assert result.solve.objective == pytest.approx(peak, abs=1e-6)
+    np.testing.assert_allclose(result.outputs.values["crank_moment"], _law(result), atol=1e-6 * 240)
 
 
 def test_bike_fit_from_the_problem_file_moves_the_bottom_bracket(tmp_path, solved):
@@ -195,12 +195,12 @@ def test_bike_fit_from_the_problem_file_moves_the_bottom_bracket(tmp_path, solve
                  "--set", "model.joint_origins.crank=[0.0, 0.0, -0.015]"])
     assert code == 0
     high, base = read_result(out), solved[2]
-    assert high.summary["knee_flexion_bdc"] < base.summary["knee_flexion_bdc"] - 3.0
+    assert high.summary.values["knee_flexion_bdc"] < base.summary.values["knee_flexion_bdc"] - 3.0
     model = pin.buildModelFromUrdf(str(ROOT / "urdf" / "cyclist.urdf"))
     crank = model.getJointId("crank")
     model.jointPlacements[crank] = pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.015]))
     data = model.createData()
-    for q in high.q:
+    for q in high.motion.q:
         pin.framesForwardKinematics(model, data, q)
         for s in SIDES:
             gap = data.oMf[model.getFrameId(f"cleat_{s}")].translation - data.oMf[model.getFrameId(f"pedal_body_{s}")].translation

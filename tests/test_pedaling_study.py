@@ -109,12 +109,12 @@ def test_uphill_case_solves_against_the_pitched_gravity(swept):
     with Pinocchio's rnea under that gravity, not under level gravity."""
     *_, out, _, _ = swept
     result = read_result(out / "UP_p2q2.h5")
-    g = result.gravity
+    g = result.provenance.gravity
     assert np.linalg.norm(g) == pytest.approx(9.81)
     assert g[0] < 0 and g[1] == 0 and g[0] / g[2] == pytest.approx(0.048)
     model = pin.buildModelFromUrdf(str(ROOT / "urdf" / "cyclist.urdf"))
     data = model.createData()
-    states = list(zip(result.q, result.v, result.a, result.tau_total))
+    states = list(zip(result.motion.q, result.motion.v, result.motion.a, result.forces.tau_total))
     level = [pin.rnea(model, data, q, v, a) - tau for q, v, a, tau in states]
     model.gravity = pin.Motion(g, np.zeros(3))
     pitched = [pin.rnea(model, data, q, v, a) - tau for q, v, a, tau in states]
@@ -173,8 +173,8 @@ def test_sweep_survives_a_killed_worker(swept):
     assert code == 0, errors
     for name in ("UP_p2q2", "UP_maxmax"):
         result = read_result(out / f"{name}.h5")
-        assert result.converged and result.case["case"] == name and result.case["condition"] == "UP"
-    assert read_result(out / "UP_maxmax.h5").notes == "sweep start: UP_p2q2"      # warm-started
+        assert result.converged and result.provenance.case["case"] == name and result.provenance.case["condition"] == "UP"
+    assert read_result(out / "UP_maxmax.h5").provenance.notes == "sweep start: UP_p2q2"      # warm-started
     assert "2/2 done" in printed and "failed" in printed and "left" in printed
     assert sorted(p.name for p in out.iterdir()) == ["UP_maxmax.h5", "UP_p2q2.h5", "figures", "summary.csv",
                                                       "summary.md"]
@@ -187,8 +187,8 @@ def test_summary_tables_hold_every_case_headline(swept):
     rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
     assert [r["case"] for r in rows] == ["UP_p2q2", "UP_maxmax"]
     result = read_result(out / "UP_p2q2.h5")
-    assert float(rows[0]["peak_crank_moment [N m]"]) == pytest.approx(result.summary["peak_crank_moment"], rel=1e-5)
-    assert float(rows[0]["pedal_angle_range [deg]"]) == pytest.approx(result.summary["pedal_angle_range"], rel=1e-5)
+    assert float(rows[0]["peak_crank_moment [N m]"]) == pytest.approx(result.summary.values["peak_crank_moment"], rel=1e-5)
+    assert float(rows[0]["pedal_angle_range [deg]"]) == pytest.approx(result.summary.values["pedal_angle_range"], rel=1e-5)
     assert rows[0]["converged"] == "1" and rows[1]["criterion"] == "maxmax" and rows[1]["start"] == "UP_p2q2"
     markdown = (out / "summary.md").read_text()
     assert "| UP_maxmax | maxmax | Solve_Succeeded |" in markdown and "UP: peak crank moment highest with" in markdown
@@ -209,7 +209,7 @@ def test_an_interrupted_sweep_resumes(swept, tmp_path):
     assert "1 already in" in printed and "1 to solve in this process" in printed
     assert (folder / "UP_p2q2.h5").stat().st_mtime_ns == kept
     assert read_result(folder / "UP_maxmax.h5").converged
-    assert read_result(folder / "UP_maxmax.h5").notes == "sweep start: cold"      # its warm start was skipped
+    assert read_result(folder / "UP_maxmax.h5").provenance.notes == "sweep start: cold"      # its warm start was skipped
     code, printed, _ = run_cli(study_file, "-o", folder, "--intervals", INTERVALS, "--conditions", "UP",
                                "--no-figures")
     assert code == 0 and "0 to solve" in printed
@@ -314,9 +314,9 @@ def test_validate_a_sweep_against_references_by_crank_angle(swept, tmp_path):
     folder.mkdir()
     r = read_result(out / "UP_p2q2.h5")
     write_result(folder / "UP_p2q2.h5", r)
-    write_result(folder / "B_p2q2.h5", replace(r, case={**r.case, "condition": "B", "case": "B_p2q2"}))
+    write_result(folder / "B_p2q2.h5", replace(r, provenance=replace(r.provenance, case={**r.provenance.case, "condition": "B", "case": "B_p2q2"})))
     write_result(folder / "UP_maxmax.h5", read_result(out / "UP_maxmax.h5"))
-    angle, moment, pedal = r.outputs["crank_angle"], r.outputs["crank_moment"], r.outputs["pedal_angle"][:, 0]
+    angle, moment, pedal = r.outputs.values["crank_angle"], r.outputs.values["crank_moment"], r.outputs.values["pedal_angle"][:, 0]
     for name, scale in (("up.csv", 1.0), ("b.csv", 1.25)):
         rows = [f"{a + 360:.12g},{c / scale:.12g},{p:.12g}" for a, c, p in zip(angle, moment, pedal)][::-1]
         (tmp_path / name).write_text("crank_angle_deg,crank_moment,pedal_angle\n" + "\n".join(rows) + "\n")

@@ -16,7 +16,7 @@ from matplotlib.image import imread
 
 from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import write_result
-from iid_pin.result import Result, file_sha256, units_from_model
+from iid_pin.result import Contacts, Forces, Motion, Muscles, Provenance, Result, Solve, file_sha256, units_from_model
 from iid_pin.viz import command, geometry, playback
 
 MUSCLE_ATTRS = ('optimal_fiber_length="0.1" tendon_slack_length="0.2" pennation_angle="0" '
@@ -93,14 +93,15 @@ def jump_result(urdf_path: Path, n: int = 26, duration: float = 0.5) -> Result:
     cop[-1] = np.nan
     units, _ = units_from_model(model)
     zeros = np.zeros((n, model.nv))
-    return Result(time=t, joint_names=names, joint_units=units, q=q, v=v, a=a, tau_muscle=zeros,
-                  tau_contact=zeros, tau_reserve=zeros, com_position=com, com_velocity=np.gradient(com, t, axis=0),
-                  objective=-1.25, objective_terms={"jump_height": -1.3, "reserve": 0.05},
-                  muscle_names=["soleus", "vasti", "gluteus"],
-                  muscle_force=strength * np.stack([s, s ** 2, 1 - s], axis=1), muscle_strength=strength,
-                  muscle_length=np.full((n, 3), 0.3), muscle_moment_arm=np.zeros((n, 3, model.nv)),
-                  contact_names=["foot"], contact_force=force, contact_moment=np.zeros((n, 1, 3)),
-                  contact_cop=cop, model_path=str(urdf_path), model_sha256=file_sha256(urdf_path)).validate()
+    muscles = Muscles(names=["soleus", "vasti", "gluteus"], force=strength * np.stack([s, s ** 2, 1 - s], axis=1),
+                      strength=strength, length=np.full((n, 3), 0.3), moment_arm=np.zeros((n, 3, model.nv)))
+    contacts = Contacts(names=["foot"], force=force, moment=np.zeros((n, 1, 3)), cop=cop)
+    return Result(motion=Motion(time=t, joint_names=names, joint_units=units, q=q, v=v, a=a, com_position=com,
+                                com_velocity=np.gradient(com, t, axis=0)),
+                  forces=Forces(tau_muscle=zeros, tau_contact=zeros, tau_reserve=zeros, muscles=muscles,
+                                contacts=contacts),
+                  solve=Solve(objective=-1.25, objective_terms={"jump_height": -1.3, "reserve": 0.05}),
+                  provenance=Provenance(model_path=str(urdf_path), model_sha256=file_sha256(urdf_path))).validate()
 
 
 @pytest.fixture(scope="module")
@@ -142,9 +143,9 @@ def test_link_tracks_follow_the_kinematics(jumper):
     data = model.createData()
     track = _track(scene, "links/thigh")
     i = 7  # a frame time that is not a node time
-    k = np.searchsorted(result.time, scene.times[i]) - 1
-    u = (scene.times[i] - result.time[k]) / (result.time[k + 1] - result.time[k])
-    pin.framesForwardKinematics(model, data, (1 - u) * result.q[k] + u * result.q[k + 1])
+    k = np.searchsorted(result.motion.time, scene.times[i]) - 1
+    u = (scene.times[i] - result.motion.time[k]) / (result.motion.time[k + 1] - result.motion.time[k])
+    pin.framesForwardKinematics(model, data, (1 - u) * result.motion.q[k] + u * result.motion.q[k + 1])
     oMf = data.oMf[model.getFrameId("thigh", pin.FrameType.BODY)]
     np.testing.assert_allclose(track.position[i], oMf.translation, atol=1e-12)
     np.testing.assert_allclose(pin.Quaternion(*track.quaternion[i][[3, 0, 1, 2]]).matrix(), oMf.rotation,
@@ -154,7 +155,7 @@ def test_link_tracks_follow_the_kinematics(jumper):
 def test_muscles_run_through_their_points_coloured_by_f_over_n(jumper):
     _, result, model, scene = jumper
     data = model.createData()
-    pin.framesForwardKinematics(model, data, result.q[-1])
+    pin.framesForwardKinematics(model, data, result.motion.q[-1])
     world = {name: data.oMf[model.getFrameId(name, pin.FrameType.BODY)] for name in ("thigh", "shank")}
     a = world["thigh"].act(np.array([0.05, 0, 0.02]))
     b = world["shank"].act(np.array([0.05, 0, 0.37]))
@@ -176,15 +177,15 @@ def test_force_arrow_at_the_cop_hidden_without_contact(jumper):
     _, result, model, scene = jumper
     arrow = _track(scene, "contacts/foot")
     assert arrow.visible[:-1].all() and not arrow.visible[-1]  # take-off frame: no force
-    np.testing.assert_allclose(arrow.position[0], result.contact_cop[0, 0])
+    np.testing.assert_allclose(arrow.position[0], result.forces.contacts.cop[0, 0])
     direction = pin.Quaternion(*arrow.quaternion[0][[3, 0, 1, 2]]).matrix()[:, 1]
-    f0 = result.contact_force[0, 0]
+    f0 = result.forces.contacts.force[0, 0]
     np.testing.assert_allclose(direction, f0 / np.linalg.norm(f0), atol=1e-9)
     weight = pin.computeTotalMass(model) * 9.81  # 66 kg
     assert arrow.scale[0, 1] == pytest.approx(geometry.ARROW_LENGTH_PER_BODY_WEIGHT * np.linalg.norm(f0) / weight)
     com = _track(scene, "com")
-    np.testing.assert_allclose(com.position[0], result.com_position[0])
-    np.testing.assert_allclose(com.position[-1], result.com_position[-1])
+    np.testing.assert_allclose(com.position[0], result.motion.com_position[0])
+    np.testing.assert_allclose(com.position[-1], result.motion.com_position[-1])
     assert _track(scene, "com_floor").position[:, 2] == pytest.approx(0.0)
     assert any(p.path == "floor/box" for p in scene.parts)
 
@@ -215,7 +216,7 @@ def test_moved_result_finds_its_model_next_to_it(jumper, tmp_path):
     moved = tmp_path / "moved"
     moved.mkdir()
     shutil.copy(urdf, moved / "tiny.urdf")
-    gone = replace(result, model_path=str(tmp_path / "nowhere" / "tiny.urdf"))
+    gone = replace(result, provenance=replace(result.provenance, model_path=str(tmp_path / "nowhere" / "tiny.urdf")))
     write_result(moved / "run.h5", gone)
     assert geometry.locate_model(gone, moved / "run.h5") == moved / "tiny.urdf"
     # a file with the right name but other content is not accepted, and the error says so
@@ -230,7 +231,7 @@ def test_moved_result_finds_its_model_next_to_it(jumper, tmp_path):
 
 def test_a_result_for_a_scaled_subject_is_drawn_scaled(jumper):
     urdf, result, _, _ = jumper
-    tall = replace(result, subject={"height": 1.5, "mass": 80.0})  # the URDF's reference is 1.0 m, 66 kg
+    tall = replace(result, provenance=replace(result.provenance, subject={"height": 1.5, "mass": 80.0}))  # the URDF's reference is 1.0 m, 66 kg
     scene = geometry.load_scene(tall, urdf)
     shank = next(p for p in scene.parts if p.path == "links/shank/capsule0/shaft")
     assert shank.shape.size[1] == pytest.approx(1.5 * 0.43)
@@ -243,7 +244,7 @@ def test_stored_joint_origins_move_the_drawn_bodies(jumper):
     drawn shifted by the joint's new origin."""
     urdf, result, _, scene = jumper
     text = '[model]\nenvironment = ["root_x_link"]\njoint_origins = { root_x = [0.25, 0.0, 0.1] }\n'
-    moved = geometry.load_scene(replace(result, problem_text=text), urdf)
+    moved = geometry.load_scene(replace(result, provenance=replace(result.provenance, problem_text=text)), urdf)
     for link in ("foot", "thigh", "torso"):
         shift = _track(moved, f"links/{link}").position - _track(scene, f"links/{link}").position
         np.testing.assert_allclose(shift, np.tile([0.25, 0.0, 0.1], (len(shift), 1)), rtol=0, atol=1e-12)
@@ -251,7 +252,7 @@ def test_stored_joint_origins_move_the_drawn_bodies(jumper):
 
 def test_result_of_another_model_is_rejected(jumper, tmp_path):
     urdf, result, model, _ = jumper
-    wrong = replace(result, joint_names=[n.replace("knee_angle", "knee") for n in result.joint_names])
+    wrong = replace(result, motion=replace(result.motion, joint_names=[n.replace("knee_angle", "knee") for n in result.motion.joint_names]))
     with pytest.raises(UserError, match="joint names"):
         geometry.build_scene(model, urdf, wrong)
 
@@ -377,7 +378,7 @@ def test_static_html_renders_and_animates_in_headless_chromium(html_page, jumper
     _, result, _, _ = jumper
     browser = _chromium()
     start = _screenshot(browser, out.as_uri() + "#t=0", tmp_path / "start.png", tmp_path / "profile")
-    end = _screenshot(browser, out.as_uri() + f"#t={result.final_time - 0.05:.3f}", tmp_path / "end.png",
+    end = _screenshot(browser, out.as_uri() + f"#t={result.motion.final_time - 0.05:.3f}", tmp_path / "end.png",
                       tmp_path / "profile")
     for image in (start, end):
         assert image.std() > 0.02
@@ -405,7 +406,7 @@ def test_play_and_plot_commands(jumper, tmp_path, capsys):
     assert command.run_plot(args) == 0
     assert len(list((tmp_path / "jump_plots").glob("*.png"))) == 6   # joints, COM, GRF, muscles, chatter, objective
     # a result whose model cannot be found: a UserError naming the file
-    lost = write_result(tmp_path / "lost.h5", replace(result, model_path="/nonexistent/lost_model.urdf"))
+    lost = write_result(tmp_path / "lost.h5", replace(result, provenance=replace(result.provenance, model_path="/nonexistent/lost_model.urdf")))
     with pytest.raises(UserError, match="lost_model.urdf"):
         command.run_play(parser.parse_args([str(lost), "--html", str(tmp_path / "x.html")]))
 

@@ -7,7 +7,7 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
-from iid_pin.result import Result
+from iid_pin.result import Contacts, Forces, Motion, Muscles, Result, Solve
 from iid_pin.viz import plots
 
 MUSCLES = ["glut_max", "vasti", "soleus"]
@@ -24,12 +24,11 @@ def synthetic_result(n: int = 40, muscles: bool = True, contacts: bool = True) -
     com = np.stack([0.05 * s, 0 * s, 0.6 + 0.4 * s ** 2], axis=1)
     vcom = np.gradient(com, t, axis=0)
     zeros = np.zeros((n, 4))
-    kw = {}
+    muscle_record, contact_record = Muscles(), Contacts()
     if muscles:
         strength = np.tile([3000.0, 9000.0, 6000.0], (n, 1))
-        kw.update(muscle_names=MUSCLES, muscle_force=strength * np.stack([s, s ** 2, 1 - s], axis=1),
-                  muscle_strength=strength, muscle_length=np.full((n, 3), 0.3),
-                  muscle_moment_arm=np.zeros((n, 3, 4)))
+        muscle_record = Muscles(names=MUSCLES, force=strength * np.stack([s, s ** 2, 1 - s], axis=1),
+                                strength=strength, length=np.full((n, 3), 0.3), moment_arm=np.zeros((n, 3, 4)))
     if contacts:
         force = np.zeros((n, 1, 3))
         force[:, 0, 2] = 600.0 * (1 + np.sin(np.pi * s))
@@ -37,12 +36,13 @@ def synthetic_result(n: int = 40, muscles: bool = True, contacts: bool = True) -
         cop = np.zeros((n, 1, 3))
         cop[:, 0, 0] = 0.03 + 0.1 * s
         cop[-1] = np.nan
-        kw.update(contact_names=["foot"], contact_force=force, contact_moment=np.zeros((n, 1, 3)),
-                  contact_cop=cop)
-    return Result(time=t, joint_names=names, joint_units=["m", "rad", "rad", "rad"], q=q, v=v, a=a,
-                  tau_muscle=zeros, tau_contact=zeros, tau_reserve=zeros, com_position=com, com_velocity=vcom,
-                  objective=-0.45, objective_terms={"jump_height": -0.5, "reserve_effort": 0.05},
-                  **kw).validate()
+        contact_record = Contacts(names=["foot"], force=force, moment=np.zeros((n, 1, 3)), cop=cop)
+    return Result(motion=Motion(time=t, joint_names=names, joint_units=["m", "rad", "rad", "rad"], q=q, v=v, a=a,
+                                com_position=com, com_velocity=vcom),
+                  forces=Forces(tau_muscle=zeros, tau_contact=zeros, tau_reserve=zeros, muscles=muscle_record,
+                                contacts=contact_record),
+                  solve=Solve(objective=-0.45, objective_terms={"jump_height": -0.5, "reserve_effort": 0.05})
+                  ).validate()
 
 
 @pytest.fixture(scope="module")
@@ -56,16 +56,16 @@ def test_joint_angles_in_degrees_translations_in_metres(result):
     assert "deg" in angle_ax.get_ylabel() and "(m)" in length_ax.get_ylabel()
     lines = {line.get_label(): line for line in angle_ax.get_lines()}
     assert set(lines) == {"ankle_angle", "knee_angle", "hip_flexion"}
-    np.testing.assert_allclose(lines["knee_angle"].get_ydata(), np.degrees(result.q[:, 2]))
-    np.testing.assert_allclose(length_ax.get_lines()[0].get_ydata(), result.q[:, 0])
+    np.testing.assert_allclose(lines["knee_angle"].get_ydata(), np.degrees(result.motion.q[:, 2]))
+    np.testing.assert_allclose(length_ax.get_lines()[0].get_ydata(), result.motion.q[:, 0])
     assert "time (s)" == length_ax.get_xlabel()
 
 
 def test_com_height_and_vertical_velocity(result):
     fig = plots.plot_com(result)
     height, velocity = fig.axes[:2]
-    np.testing.assert_allclose(height.get_lines()[0].get_ydata(), result.com_position[:, 2])
-    np.testing.assert_allclose(velocity.get_lines()[0].get_ydata(), result.com_velocity[:, 2])
+    np.testing.assert_allclose(height.get_lines()[0].get_ydata(), result.motion.com_position[:, 2])
+    np.testing.assert_allclose(velocity.get_lines()[0].get_ydata(), result.motion.com_velocity[:, 2])
     assert "(m)" in height.get_ylabel() and "(m/s)" in velocity.get_ylabel()
     # overlay a second result on the same axes (how validation plots reuse the functions)
     plots.plot_com(synthetic_result(n=20), fig=fig, label="coarse")
@@ -77,9 +77,9 @@ def test_grf_components_and_cop(result):
     forces, cop = fig.axes[:2]
     lines = {line.get_label(): line for line in forces.get_lines() if not line.get_label().startswith("_")}
     assert set(lines) == {"foot Fx", "foot Fz"}  # Fy is identically zero: left out
-    np.testing.assert_allclose(lines["foot Fz"].get_ydata(), result.contact_force[:, 0, 2])
+    np.testing.assert_allclose(lines["foot Fz"].get_ydata(), result.forces.contacts.force[:, 0, 2])
     cop_x = [line for line in cop.get_lines() if line.get_label() == "foot COP x"][0]
-    np.testing.assert_allclose(cop_x.get_ydata(), result.contact_cop[:, 0, 0])  # NaN where no contact
+    np.testing.assert_allclose(cop_x.get_ydata(), result.forces.contacts.cop[:, 0, 0])  # NaN where no contact
     assert "(N)" in forces.get_ylabel() and "(m)" in cop.get_ylabel()
 
 
@@ -88,7 +88,7 @@ def test_muscle_heat_map_shows_f_over_n_with_names(result):
     ax = fig.axes[0]
     assert [t.get_text() for t in ax.get_yticklabels()] == MUSCLES
     mesh = ax.collections[0]
-    expected = (result.muscle_force / result.muscle_strength).T
+    expected = (result.forces.muscles.force / result.forces.muscles.strength).T
     np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(expected.shape), expected)
     assert mesh.get_clim() == (0.0, 1.0)
     assert any("f/N" in a.get_ylabel() for a in fig.axes[1:])  # colour bar label
@@ -98,8 +98,8 @@ def test_objective_terms_bars(result):
     fig = plots.plot_objective_terms(result)
     ax = fig.axes[0]
     widths = [bar.get_width() for bar in ax.patches]
-    assert widths == pytest.approx(list(result.objective_terms.values()))
-    assert [t.get_text() for t in ax.get_yticklabels()] == list(result.objective_terms)
+    assert widths == pytest.approx(list(result.solve.objective_terms.values()))
+    assert [t.get_text() for t in ax.get_yticklabels()] == list(result.solve.objective_terms)
 
 
 def test_functions_return_figures_even_without_data():

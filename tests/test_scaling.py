@@ -52,5 +52,5 @@ def test_scaled_and_unscaled_solves_reach_the_same_optimum():
         results[scaling] = PreparedProblem(built).solve()
     scaled, plain = results["bounds"], results["none"]
     assert scaled.converged and plain.converged
-    assert abs(scaled.objective - plain.objective) <= 1e-6 * abs(plain.objective)
-    assert np.allclose(scaled.q, plain.q, atol=1e-4)
+    assert abs(scaled.solve.objective - plain.solve.objective) <= 1e-6 * abs(plain.solve.objective)
+    assert np.allclose(scaled.motion.q, plain.motion.q, atol=1e-4)

@@ -340,13 +340,15 @@ def _synthetic_result(force_scale=1.0, nodes=201, summary=None):
     cf = np.zeros((n, 1, 3))
     cf[:, 0, 2] = force_scale * at("grf") * trial.mass
     zero = np.zeros((n, 7))
+    contacts = result_mod.Contacts(names=["foot"], force=cf, moment=np.zeros((n, 1, 3)), cop=np.zeros((n, 1, 3)))
     return result_mod.Result(
-        time=t, joint_names=names, joint_units=units, q=q, v=zero, a=zero, tau_muscle=zero, tau_contact=zero,
-        tau_reserve=zero, com_position=com, com_velocity=comv, objective=-1.0, contact_names=["foot"],
-        contact_force=cf, contact_moment=np.zeros((n, 1, 3)), contact_cop=np.zeros((n, 1, 3)),
-        subject={} if summary else {"mass": trial.mass},
-        summary=summary or {"jump_height": 0.27}, summary_units={k: "m" for k in (summary or {"jump_height": 0})},
-        converged=True, status="synthetic")
+        motion=result_mod.Motion(time=t, joint_names=names, joint_units=units, q=q, v=zero, a=zero,
+                                 com_position=com, com_velocity=comv),
+        forces=result_mod.Forces(tau_muscle=zero, tau_contact=zero, tau_reserve=zero, contacts=contacts),
+        solve=result_mod.Solve(objective=-1.0, converged=True, status="synthetic"),
+        provenance=result_mod.Provenance(subject={} if summary else {"mass": trial.mass}),
+        summary=result_mod.Summary(values=summary or {"jump_height": 0.27},
+                                   units={k: "m" for k in (summary or {"jump_height": 0})}))
 
 
 def test_report_prediction_equal_to_measurement_gives_zero():
@@ -507,6 +509,7 @@ def test_mass_from_the_model_leaves_out_the_environment_bodies(tmp_path):
 
     import pinocchio as pin
 
+    from iid_pin.result import Provenance, Summary
     from iid_pin.validation.quantities import result_mass
 
     root = Path(__file__).resolve().parents[1]
@@ -519,7 +522,8 @@ def test_mass_from_the_model_leaves_out_the_environment_bodies(tmp_path):
     urdf.write_text(text)
     total = sum(inertia.mass for inertia in pin.buildModelFromUrdf(str(urdf)).inertias)
     stored = (root / "problems" / "pedaling.toml").read_text()
-    result = SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text=stored)
-    assert result_mass(result) == pytest.approx(total - 3.0, rel=1e-12)
-    assert result_mass(SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text="")) == \
-        pytest.approx(total, rel=1e-12)
+    def bare(problem_text):
+        return SimpleNamespace(summary=Summary(), provenance=Provenance(model_path=str(urdf), problem_text=problem_text))
+
+    assert result_mass(bare(stored)) == pytest.approx(total - 3.0, rel=1e-12)
+    assert result_mass(bare("")) == pytest.approx(total, rel=1e-12)

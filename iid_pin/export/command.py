@@ -62,8 +62,8 @@ def _load_model(result: Result, result_file: Path, model_file, say):
     from iid_pin.viz.geometry import result_model_file
 
     urdf = result_model_file(result, result_file, model_file, say, command="iid-pin export")
-    human = load_human(urdf, subject_height=result.subject.get("height"), subject_mass=result.subject.get("mass"))
-    move_stored_joints(human.pin_model, result.problem_text, file=result_file)
+    human = load_human(urdf, subject_height=result.provenance.subject.get("height"), subject_mass=result.provenance.subject.get("mass"))
+    move_stored_joints(human.pin_model, result.provenance.problem_text, file=result_file)
     osim = read_opensim_map(urdf)
     if osim is None:
         raise UserError("the model has no <opensim> map (it names no OpenSim model: see docs/opensim.md)", file=urdf)
@@ -90,7 +90,7 @@ def export_opensim(result_file, out_dir, model_file=None, progress=None) -> Expo
     urdf, human, osim = _load_model(result, result_file, model_file, say)
     motion = motion_of(result, human.pin_model, urdf)
     max_force = {m.name: m.max_isometric_force for m in human.muscles}
-    rows = _increasing(result.time)
+    rows = _increasing(result.motion.time)
     osim_file = (urdf.parent / osim.file).resolve() if osim.file else Path(osim.model)
     meta = {"iid_pin_result": result_file.name, "iid_pin_model": urdf.name, "opensim_model": osim.model,
             "opensim_file": osim_file.name, "length_scale": f"{osim.length_scale:.12g}"}
@@ -104,14 +104,14 @@ def export_opensim(result_file, out_dir, model_file=None, progress=None) -> Expo
     for cols, suffix, counts in ((states, "states.sto", "num_states"), (controls, "controls.sto", "num_controls")):
         if cols.labels:
             moco = {k: len(cols.labels) if k == counts else 0 for k in MOCO_COUNTS}
-            table = cols.table(f"{stem} {suffix[:-4]}", result.time, {**moco, **meta}, rows)
+            table = cols.table(f"{stem} {suffix[:-4]}", result.motion.time, {**moco, **meta}, rows)
             texts[out / f"{stem}_{suffix}"] = sto_text(table)
     notes = states.notes + [n for n in controls.notes if n not in states.notes] + loads.notes
     if forces:
         mot = f"{stem}_grf.mot"
-        texts[out / mot] = sto_text(loads.table(f"{stem} grf", result.time, meta, rows))
+        texts[out / mot] = sto_text(loads.table(f"{stem} grf", result.motion.time, meta, rows))
         texts[out / f"{stem}_external_loads.xml"] = external_loads_xml(f"{stem}_external_loads", mot, forces)
-    elif not result.contact_names:
+    elif not result.forces.contacts.names:
         notes.append("the result has no contacts: no external loads written")
     if len(rows) < result.n_nodes:
         notes.append(f"{result.n_nodes - len(rows)} repeated node time(s) dropped (OpenSim needs increasing times)")

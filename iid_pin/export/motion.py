@@ -53,11 +53,11 @@ def motion_of(result: Result, model: pin.Model, model_file=None) -> Motion:
     names = [model.names[j] for j in range(1, model.njoints)]
     if any(model.joints[j].nq != 1 or model.joints[j].nv != 1 for j in range(1, model.njoints)):
         raise UserError("OpenSim export supports models of one-dof joints only", file=model_file)
-    if sorted(names) != sorted(result.joint_names) or result.nq != result.nv:
-        raise UserError(f"the result's joints ({', '.join(result.joint_names)}) are not the model's "
+    if sorted(names) != sorted(result.motion.joint_names) or result.motion.nq != result.motion.nv:
+        raise UserError(f"the result's joints ({', '.join(result.motion.joint_names)}) are not the model's "
                         f"({', '.join(names)})", file=model_file, key="joint_names")
-    cols = [result.joint(n) for n in names]
-    return Motion(model, result.q[:, cols], result.v[:, cols])
+    cols = [result.motion.joint(n) for n in names]
+    return Motion(model, result.motion.q[:, cols], result.motion.v[:, cols])
 
 
 def link_kinematics(motion: Motion, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

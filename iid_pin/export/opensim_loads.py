@@ -26,7 +26,7 @@ def loads_columns(result: Result, motion: Motion, osim: OpenSimMap, frames: dict
     cols, forces = Columns(), []
     rot_c = osim.rotation
     model = motion.model
-    for i, name in enumerate(result.contact_names):
+    for i, name in enumerate(result.forces.contacts.names):
         fid = motion.frame(frames[name])
         joint = model.frames[fid].parentJoint
         bodies = [b for b in osim.bodies if b.load_share > 0
@@ -35,7 +35,7 @@ def loads_columns(result: Result, motion: Motion, osim: OpenSimMap, frames: dict
             cols.notes.append(f"contact {name!r}: no OpenSim body on its link carries loads (not exported)")
             continue
         _, origin, _, _ = link_kinematics(motion, fid)
-        force, moment, cop = (x[:, i] for x in (result.contact_force, result.contact_moment, result.contact_cop))
+        force, moment, cop = (x[:, i] for x in (result.forces.contacts.force, result.forces.contacts.moment, result.forces.contacts.cop))
         point = np.where(np.all(np.isfinite(cop), axis=1)[:, None], cop, origin)
         torque = moment + np.cross(origin - point, force)
         shares = np.array([b.load_share for b in bodies]) / sum(b.load_share for b in bodies)

@@ -53,9 +53,9 @@ class Columns:
 def muscle_output(result: Result, element: str | None, suffix: str) -> tuple[np.ndarray, list] | None:
     """(values (N, k), muscle labels) of the muscle element's output ``<element>_<suffix>`` (None if absent)."""
     key = f"{element}_{suffix}"
-    if element is None or key not in result.outputs or key not in result.output_labels:
+    if element is None or key not in result.outputs.values or key not in result.outputs.labels:
         return None
-    return result.outputs[key], list(result.output_labels[key])
+    return result.outputs.values[key], list(result.outputs.labels[key])
 
 
 def root_coordinates(motion: Motion, osim: OpenSimMap) -> dict:
@@ -94,7 +94,7 @@ def states_columns(result: Result, motion: Motion, osim: OpenSimMap, element: st
         cols.add(f"{c.path}/value", c.scale * motion.q[:, j] + c.offset)
         cols.add(f"{c.path}/speed", c.scale * motion.v[:, j])
         covered.add(c.joint)
-    skipped = [n for n in result.joint_names if n not in covered]
+    skipped = [n for n in result.motion.joint_names if n not in covered]
     if skipped:
         cols.notes.append(f"joints without an OpenSim coordinate (not exported): {', '.join(skipped)}")
     activation = muscle_output(result, element, "activation")
@@ -144,12 +144,12 @@ def controls_columns(result: Result, osim: OpenSimMap, element: str | None) -> C
             _muscle_columns(cols, osim, *control, None)
             break
     mapped = {m.name for m in osim.muscles}
-    unmapped = [i for i, name in enumerate(result.muscle_names) if name not in mapped]
+    unmapped = [i for i, name in enumerate(result.forces.muscles.names) if name not in mapped]
     for a in osim.actuators:
-        j = result.joint(a.joint)
-        tau = result.tau_reserve[:, j].copy()
+        j = result.motion.joint(a.joint)
+        tau = result.forces.tau_reserve[:, j].copy()
         if unmapped:
-            tau += np.einsum("nm,nm->n", result.muscle_moment_arm[:, unmapped, j], result.muscle_force[:, unmapped])
+            tau += np.einsum("nm,nm->n", result.forces.muscles.moment_arm[:, unmapped, j], result.forces.muscles.force[:, unmapped])
         sharing = sum(1 for b in osim.actuators if b.joint == a.joint)
         scale = next((c.scale for c in osim.coordinates if c.joint == a.joint), 1.0)
         cols.add(a.path, tau / (sharing * scale * a.optimal_force))

@@ -11,7 +11,7 @@ from iid_pin.result import Result
 def force_tables(result: Result, result_file=None) -> dict:
     """{element name: its [forces.NAME] table} of the problem the result was solved from."""
     try:
-        forces = tomllib.loads(result.problem_text).get("forces", {})
+        forces = tomllib.loads(result.provenance.problem_text).get("forces", {})
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"the problem text stored in the result is not TOML ({exc})", file=result_file,
                         key="problem/text") from None
@@ -26,7 +26,7 @@ def muscle_element(forces: dict) -> str | None:
 def contact_frames(result: Result, forces: dict, result_file=None) -> dict:
     """{contact name: frame name} of the result's contacts."""
     frames = {}
-    for name in result.contact_names:
+    for name in result.forces.contacts.names:
         frame = forces.get(name, {}).get("frame")
         if not isinstance(frame, str):
             raise UserError(f"the stored problem names no frame for contact {name!r} ([forces.{name}] frame = ...)",

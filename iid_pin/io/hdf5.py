@@ -13,7 +13,8 @@ import numpy as np
 
 from iid_pin.base.errors import UserError
 from iid_pin.base.atomic import atomic_path
-from iid_pin.result import OuterHistory, Result
+from iid_pin.result import (Contacts, Forces, Motion, Muscles, OuterHistory, Outputs, Parameters, Provenance, Result,
+                            Solve, Summary)
 
 SCHEMA = "iid_pin.result"
 SCHEMA_VERSION = "1.4"
@@ -90,98 +91,99 @@ def _write_all(f: h5py.File, r: Result) -> None:
     f.attrs["status"] = r.status
     f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     f.attrs["iid_pin_version"] = __version__
-    f.attrs["notes"] = r.notes
+    f.attrs["notes"] = r.provenance.notes
 
     g = _group(f, "solver")
-    _string(g, "name", r.solver, "solver used (ipopt, complex, ...)")
+    _string(g, "name", r.solve.solver, "solver used (ipopt, complex, ...)")
     _string(g, "status", r.status, "solver return status")
     _scalar(g, "converged", np.int8(r.converged), "1", "1 if the solver converged, else 0")
-    _scalar(g, "iterations", np.int64(r.iterations), "1", "solver iterations")
-    _scalar(g, "wall_time", r.wall_time, "s", "wall-clock time of the solve")
-    _string(g, "transcription", r.transcription, "transcription (collocation scheme or parameterization)")
-    _scalar(g, "n_intervals", np.int64(r.n_intervals), "1", "number of time intervals of the transcription")
-    _string(g, "midpoint_acceleration", r.midpoint_acceleration,
+    _scalar(g, "iterations", np.int64(r.solve.iterations), "1", "solver iterations")
+    _scalar(g, "wall_time", r.solve.wall_time, "s", "wall-clock time of the solve")
+    _string(g, "transcription", r.solve.transcription, "transcription (collocation scheme or parameterization)")
+    _scalar(g, "n_intervals", np.int64(r.solve.n_intervals), "1", "number of time intervals of the transcription")
+    _string(g, "midpoint_acceleration", r.solve.midpoint_acceleration,
             "Hermite-Simpson midpoint accelerations as solved: free (own dynamics) or linear (mean of the nodes)")
-    _scalar_dict(_group(g, "constraint_violations"), r.constraint_violations, {},
+    _scalar_dict(_group(g, "constraint_violations"), r.solve.constraint_violations, {},
                  "worst violation of this named constraint, in the constraint's own units")
 
     g = _group(f, "problem")
-    _string(g, "text", r.problem_text, "the problem file's text, verbatim (with --set overrides: the effective problem)")
-    _string(g, "path", r.problem_path, "path of the problem file")
-    _strings(g, "reports", r.reports, "summary reports the problem selected")
+    _string(g, "text", r.provenance.problem_text,
+            "the problem file's text, verbatim (with --set overrides: the effective problem)")
+    _string(g, "path", r.provenance.problem_path, "path of the problem file")
+    _strings(g, "reports", r.provenance.reports, "summary reports the problem selected")
 
     g = _group(f, "model")
-    _string(g, "urdf_path", r.model_path, "path of the URDF model (muscles inside it)")
-    _string(g, "urdf_sha256", r.model_sha256, "SHA-256 of the URDF file's bytes")
-    _array(g, "gravity", r.gravity, "m/s^2", "gravity vector, world frame", "xyz")
-    _scalar_dict(_group(g, "subject"), r.subject, _SUBJECT_UNITS,
+    _string(g, "urdf_path", r.provenance.model_path, "path of the URDF model (muscles inside it)")
+    _string(g, "urdf_sha256", r.provenance.model_sha256, "SHA-256 of the URDF file's bytes")
+    _array(g, "gravity", r.provenance.gravity, "m/s^2", "gravity vector, world frame", "xyz")
+    _scalar_dict(_group(g, "subject"), r.provenance.subject, _SUBJECT_UNITS,
                  "subject dimension used to scale the model (empty group: unscaled)")
 
     g = _group(f, "time")
-    _array(g, "t", r.time, "s", "node times; t[0] = 0, t[-1] = final time", "node")
+    _array(g, "t", r.motion.time, "s", "node times; t[0] = 0, t[-1] = final time", "node")
 
     g = _group(f, "joints")
-    _strings(g, "names", r.joint_names, "joint (velocity) coordinate names, the columns of v, a, tau")
-    _strings(g, "units", r.joint_units, "rad (revolute) or m (prismatic) per coordinate")
-    if r.q_units is not None:
-        _strings(g, "q_units", r.q_units, "unit of each configuration entry (nq != nv)")
-    _array(g, "q", r.q, r.config_units, "joint configuration", "node x q")
-    _array(g, "v", r.v, r.velocity_units, "joint velocity", "node x joint")
-    _array(g, "a", r.a, r.acceleration_units, "joint acceleration", "node x joint")
+    _strings(g, "names", r.motion.joint_names, "joint (velocity) coordinate names, the columns of v, a, tau")
+    _strings(g, "units", r.motion.joint_units, "rad (revolute) or m (prismatic) per coordinate")
+    if r.motion.q_units is not None:
+        _strings(g, "q_units", r.motion.q_units, "unit of each configuration entry (nq != nv)")
+    _array(g, "q", r.motion.q, r.motion.config_units, "joint configuration", "node x q")
+    _array(g, "v", r.motion.v, r.motion.velocity_units, "joint velocity", "node x joint")
+    _array(g, "a", r.motion.a, r.motion.acceleration_units, "joint acceleration", "node x joint")
 
     g = _group(f, "muscles")
-    _strings(g, "names", r.muscle_names, "muscle names, the columns of the muscle arrays")
-    _array(g, "force", r.muscle_force, "N", "muscle force f_i", "node x muscle")
-    _array(g, "strength", r.muscle_strength, "N", "muscle strength N_i (upper bound of f_i)", "node x muscle")
-    _array(g, "length", r.muscle_length, "m", "muscle-tendon path length L_i", "node x muscle")
-    _array(g, "moment_arm", r.muscle_moment_arm, r.moment_arm_units,
+    _strings(g, "names", r.forces.muscles.names, "muscle names, the columns of the muscle arrays")
+    _array(g, "force", r.forces.muscles.force, "N", "muscle force f_i", "node x muscle")
+    _array(g, "strength", r.forces.muscles.strength, "N", "muscle strength N_i (upper bound of f_i)", "node x muscle")
+    _array(g, "length", r.forces.muscles.length, "m", "muscle-tendon path length L_i", "node x muscle")
+    _array(g, "moment_arm", r.forces.muscles.moment_arm, r.motion.moment_arm_units,
            "moment arm r = -dL/dq; tau_muscle = sum_i r_i f_i", "node x muscle x joint")
 
     g = _group(f, "contact")
-    _strings(g, "names", r.contact_names, "contact names")
-    _array(g, "force", r.contact_force, "N", "contact force on the body, world frame", "node x contact x xyz")
-    _array(g, "moment", r.contact_moment, "N m",
+    _strings(g, "names", r.forces.contacts.names, "contact names")
+    _array(g, "force", r.forces.contacts.force, "N", "contact force on the body, world frame", "node x contact x xyz")
+    _array(g, "moment", r.forces.contacts.moment, "N m",
            "contact moment about the contact frame origin, world frame", "node x contact x xyz")
-    _array(g, "cop", r.contact_cop, "m", "centre of pressure, world frame (NaN where the normal force is ~0)",
+    _array(g, "cop", r.forces.contacts.cop, "m", "centre of pressure, world frame (NaN where the normal force is ~0)",
            "node x contact x xyz")
 
     g = _group(f, "generalized_forces")
-    units = r.generalized_force_units
-    _array(g, "muscles", r.tau_muscle, units, "generalized force of the muscles", "node x joint")
-    _array(g, "contact", r.tau_contact, units, "generalized force of the contacts", "node x joint")
-    _array(g, "reserve", r.tau_reserve, units, "reserve (residual) actuators", "node x joint")
-    _array(g, "total", r.tau_total, units, "muscles + contact + reserve = rnea(q, v, a)", "node x joint")
+    units = r.motion.generalized_force_units
+    _array(g, "muscles", r.forces.tau_muscle, units, "generalized force of the muscles", "node x joint")
+    _array(g, "contact", r.forces.tau_contact, units, "generalized force of the contacts", "node x joint")
+    _array(g, "reserve", r.forces.tau_reserve, units, "reserve (residual) actuators", "node x joint")
+    _array(g, "total", r.forces.tau_total, units, "muscles + contact + reserve = rnea(q, v, a)", "node x joint")
 
     g = _group(f, "com")
-    _array(g, "position", r.com_position, "m", "whole-body centre of mass, world frame", "node x xyz")
-    _array(g, "velocity", r.com_velocity, "m/s", "centre-of-mass velocity, world frame", "node x xyz")
+    _array(g, "position", r.motion.com_position, "m", "whole-body centre of mass, world frame", "node x xyz")
+    _array(g, "velocity", r.motion.com_velocity, "m/s", "centre-of-mass velocity, world frame", "node x xyz")
 
     g = _group(f, "objective")
-    _scalar(g, "value", r.objective, "", "objective value (units of the criterion) = sum of the terms")
-    _scalar_dict(_group(g, "terms"), r.objective_terms, {}, "weighted value of this objective term")
+    _scalar(g, "value", r.solve.objective, "", "objective value (units of the criterion) = sum of the terms")
+    _scalar_dict(_group(g, "terms"), r.solve.objective_terms, {}, "weighted value of this objective term")
 
     g = _group(f, "summary")
-    _scalar_dict(g, r.summary, r.summary_units, "headline number")
+    _scalar_dict(g, r.summary.values, r.summary.units, "headline number")
 
     g = _group(f, "outputs")
-    for key, data in r.outputs.items():
-        description = r.output_descriptions[key] or _NO_DESCRIPTION
-        ds = _keep_key(_array(g, dataset_name(key), data, r.output_units[key], description,
-                              " x ".join(r.output_dims[key])), key)
-        if key in r.output_labels:
-            ds.attrs.create("labels", np.array(r.output_labels[key], dtype=object), dtype=h5py.string_dtype("utf-8"))
+    for key, data in r.outputs.values.items():
+        description = r.outputs.descriptions[key] or _NO_DESCRIPTION
+        ds = _keep_key(_array(g, dataset_name(key), data, r.outputs.units[key], description,
+                              " x ".join(r.outputs.dims[key])), key)
+        if key in r.outputs.labels:
+            ds.attrs.create("labels", np.array(r.outputs.labels[key], dtype=object), dtype=h5py.string_dtype("utf-8"))
 
     g = _group(f, "parameters")
-    for key, value in r.parameters.items():
-        ds = _scalar(g, dataset_name(key), value, r.parameter_units[key],
-                     r.parameter_descriptions[key] or _NO_DESCRIPTION)
-        _keep_key(ds, key).attrs["free"] = np.int8(r.parameter_free[key])
+    for key, value in r.parameters.values.items():
+        ds = _scalar(g, dataset_name(key), value, r.parameters.units[key],
+                     r.parameters.descriptions[key] or _NO_DESCRIPTION)
+        _keep_key(ds, key).attrs["free"] = np.int8(r.parameters.free[key])
 
     if r.outer is not None:
         _write_outer(_group(f, "outer"), r.outer)
-    if r.case:
+    if r.provenance.case:
         g = _group(f, "case")
-        for key, value in r.case.items():
+        for key, value in r.provenance.case.items():
             _keep_key(_string(g, dataset_name(key), value, "sweep case: " + CASE_DESCRIPTIONS.get(key, key)), key)
 
 
@@ -361,77 +363,53 @@ def _read_all(f: h5py.File, name: str, minor: int) -> Result:
 
     q_units = strings("/joints/q_units") if "q_units" in group("/joints") else None
     summary, summary_units = scalars("/summary")
-    declared = _read_declared(group, name) if minor >= 1 else {}  # 1.0 files have none
+    declared = _read_declared(group, name) if minor >= 1 else (Outputs(), Parameters())  # 1.0: none
     reports = strings("/problem/reports") if minor >= 1 else []
     outer = _read_outer(f, name) if minor >= 2 and "outer" in f else None
     case = {k: str(ds.asstr()[()]) for k, ds in _datasets(group("/case"), name)} if minor >= 3 and "case" in f else {}
-    return Result(
-        time=array("/time/t"),
-        joint_names=strings("/joints/names"),
-        joint_units=strings("/joints/units"),
-        q=array("/joints/q"),
-        v=array("/joints/v"),
-        a=array("/joints/a"),
-        q_units=q_units,
-        muscle_names=strings("/muscles/names"),
-        muscle_force=array("/muscles/force"),
-        muscle_strength=array("/muscles/strength"),
-        muscle_length=array("/muscles/length"),
-        muscle_moment_arm=array("/muscles/moment_arm"),
-        contact_names=strings("/contact/names"),
-        contact_force=array("/contact/force"),
-        contact_moment=array("/contact/moment"),
-        contact_cop=array("/contact/cop"),
-        tau_muscle=array("/generalized_forces/muscles"),
-        tau_contact=array("/generalized_forces/contact"),
-        tau_reserve=array("/generalized_forces/reserve"),
-        com_position=array("/com/position"),
-        com_velocity=array("/com/velocity"),
-        objective=number("/objective/value"),
-        objective_terms=scalars("/objective/terms")[0],
-        summary=summary,
-        summary_units=summary_units,
-        constraint_violations=scalars("/solver/constraint_violations")[0],
-        solver=string("/solver/name"),
-        status=string("/solver/status"),
-        converged=bool(get("/solver/converged")[()]),
-        iterations=int(get("/solver/iterations")[()]),
-        wall_time=number("/solver/wall_time"),
-        transcription=string("/solver/transcription"),
-        midpoint_acceleration=string("/solver/midpoint_acceleration") if "/solver/midpoint_acceleration" in f else "",
-        n_intervals=int(get("/solver/n_intervals")[()]),
-        problem_text=string("/problem/text"),
-        problem_path=string("/problem/path"),
-        model_path=string("/model/urdf_path"),
-        model_sha256=string("/model/urdf_sha256"),
-        subject=scalars("/model/subject")[0],
-        gravity=array("/model/gravity"),
-        notes=_text(f.attrs.get("notes", "")),
-        reports=reports,
-        outer=outer,
-        case=case,
-        **declared,
-    )
+    motion = Motion(time=array("/time/t"), joint_names=strings("/joints/names"), joint_units=strings("/joints/units"),
+                    q=array("/joints/q"), v=array("/joints/v"), a=array("/joints/a"), q_units=q_units,
+                    com_position=array("/com/position"), com_velocity=array("/com/velocity"))
+    muscles = Muscles(names=strings("/muscles/names"), force=array("/muscles/force"),
+                      strength=array("/muscles/strength"), length=array("/muscles/length"),
+                      moment_arm=array("/muscles/moment_arm"))
+    contacts = Contacts(names=strings("/contact/names"), force=array("/contact/force"),
+                        moment=array("/contact/moment"), cop=array("/contact/cop"))
+    forces = Forces(tau_muscle=array("/generalized_forces/muscles"), tau_contact=array("/generalized_forces/contact"),
+                    tau_reserve=array("/generalized_forces/reserve"), muscles=muscles, contacts=contacts)
+    midpoint = string("/solver/midpoint_acceleration") if "/solver/midpoint_acceleration" in f else ""
+    solve = Solve(objective=number("/objective/value"), objective_terms=scalars("/objective/terms")[0],
+                  constraint_violations=scalars("/solver/constraint_violations")[0], solver=string("/solver/name"),
+                  status=string("/solver/status"), converged=bool(get("/solver/converged")[()]),
+                  iterations=int(get("/solver/iterations")[()]), wall_time=number("/solver/wall_time"),
+                  transcription=string("/solver/transcription"), midpoint_acceleration=midpoint,
+                  n_intervals=int(get("/solver/n_intervals")[()]))
+    provenance = Provenance(problem_text=string("/problem/text"), problem_path=string("/problem/path"),
+                            reports=reports, model_path=string("/model/urdf_path"),
+                            model_sha256=string("/model/urdf_sha256"), subject=scalars("/model/subject")[0],
+                            gravity=array("/model/gravity"), notes=_text(f.attrs.get("notes", "")), case=case)
+    outputs, parameters = declared
+    return Result(motion=motion, forces=forces, solve=solve, outputs=outputs, parameters=parameters,
+                  summary=Summary(values=summary, units=summary_units), provenance=provenance, outer=outer)
 
 
-def _read_declared(group, name: str) -> dict:
-    """The /outputs and /parameters groups (schema 1.1) as Result keyword arguments."""
-    out: dict[str, dict] = {k: {} for k in ("outputs", "output_units", "output_dims", "output_labels",
-                                           "output_descriptions", "parameters", "parameter_units",
-                                           "parameter_free", "parameter_descriptions")}
+def _read_declared(group, name: str) -> tuple[Outputs, Parameters]:
+    """The /outputs and /parameters groups (schema 1.1)."""
+    outputs: dict[str, dict] = {k: {} for k in ("values", "units", "dims", "labels", "descriptions")}
+    parameters: dict[str, dict] = {k: {} for k in ("values", "units", "free", "descriptions")}
     for key, ds in _datasets(group("/outputs"), name):
-        out["outputs"][key] = np.asarray(ds[()], dtype=np.float64)
-        out["output_units"][key] = _text(ds.attrs["unit"])
-        out["output_dims"][key] = _text(ds.attrs["dims"]).split(" x ")
-        out["output_descriptions"][key] = _description(ds)
+        outputs["values"][key] = np.asarray(ds[()], dtype=np.float64)
+        outputs["units"][key] = _text(ds.attrs["unit"])
+        outputs["dims"][key] = _text(ds.attrs["dims"]).split(" x ")
+        outputs["descriptions"][key] = _description(ds)
         if "labels" in ds.attrs:
-            out["output_labels"][key] = [_text(s) for s in ds.attrs["labels"]]
+            outputs["labels"][key] = [_text(s) for s in ds.attrs["labels"]]
     for key, ds in _datasets(group("/parameters"), name):
-        out["parameters"][key] = float(ds[()])
-        out["parameter_units"][key] = _text(ds.attrs["unit"])
-        out["parameter_free"][key] = bool(ds.attrs["free"])
-        out["parameter_descriptions"][key] = _description(ds)
-    return out
+        parameters["values"][key] = float(ds[()])
+        parameters["units"][key] = _text(ds.attrs["unit"])
+        parameters["free"][key] = bool(ds.attrs["free"])
+        parameters["descriptions"][key] = _description(ds)
+    return Outputs(**outputs), Parameters(**parameters)
 
 
 def _read_outer(f: h5py.File, name: str) -> OuterHistory:

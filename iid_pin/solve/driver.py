@@ -7,7 +7,8 @@ import numpy as np
 from iid_pin.problem.build import BuiltProblem, build_problem
 from iid_pin.problem.dependent import LoopsNotClosed
 from iid_pin.problem.spec import ProblemSpec
-from iid_pin.result import Result, file_sha256, units_from_model
+from iid_pin.result import (Contacts, Forces, Motion, Muscles, Outputs, Parameters, Provenance, Result, Solve,
+                            Summary, file_sha256, units_from_model)
 from iid_pin.base.errors import UserError
 from iid_pin.nlp.ipopt import IpoptSolver, SolveOutcome
 from iid_pin.nlp.scaling import variable_scale
@@ -31,25 +32,23 @@ def _per_node(values: np.ndarray, shape: tuple) -> np.ndarray:
     return values.T.reshape((K,) + tuple(reversed(shape))).transpose([0] + list(range(len(shape), 0, -1)))
 
 
-def _muscle_fields(built, out) -> dict:
+def _muscles(built, out) -> Muscles:
     muscles = [e for e in built.elements if e.kind == "muscle"]
     if not muscles or not muscles[0].names:
-        return {}
+        return Muscles()
     m = muscles[0]
     meta = built.readback.output_meta
-    return {"muscle_names": m.names,
-            **{field: _per_node(out[f"{m.name}_{key}"], meta[f"{m.name}_{key}"].shape)
-               for field, key in (("muscle_force", "force"), ("muscle_strength", "strength"),
-                                  ("muscle_length", "length"), ("muscle_moment_arm", "moment_arm"))}}
+    return Muscles(names=m.names, **{key: _per_node(out[f"{m.name}_{key}"], meta[f"{m.name}_{key}"].shape)
+                                     for key in ("force", "strength", "length", "moment_arm")})
 
 
-def _contact_fields(built, out) -> dict:
+def _contacts(built, out) -> Contacts:
     """Contact arrays of every contact element: force, moment about its frame (zero for a point contact)
     and centre of pressure (from the moment about the frame origin, for a contact that has one; else the
     contact point itself)."""
     contacts = [e for e in built.elements if e.kind == "contact" and f"{e.name}_force" in out]
     if not contacts:
-        return {}
+        return Contacts()
     K = out["time"].shape[1]
     forces = np.stack([out[f"{c.name}_force"].T for c in contacts], axis=1)
     moments = np.stack([out.get(f"{c.name}_moment", np.zeros((3, K))).T for c in contacts], axis=1)
@@ -62,39 +61,37 @@ def _contact_fields(built, out) -> dict:
     cop = origins.copy()
     cop[:, :, 0] += np.nan_to_num(dx)
     cop[~loaded] = np.nan
-    return {"contact_names": [c.name for c in contacts], "contact_force": forces, "contact_moment": moments,
-            "contact_cop": cop}
+    return Contacts(names=[c.name for c in contacts], force=forces, moment=moments, cop=cop)
 
 
-def _declared_outputs(built, out) -> dict:
+def _declared_outputs(built, out) -> Outputs:
     """Every element output that has no fixed Result field, by name with unit, dims and labels."""
-    fields = {"outputs": {}, "output_units": {}, "output_dims": {}, "output_labels": {}, "output_descriptions": {}}
+    fields = {"values": {}, "units": {}, "dims": {}, "labels": {}, "descriptions": {}}
     for name, meta in built.readback.output_meta.items():
         if name in FIXED_OUTPUTS or name.startswith("cost_"):
             continue
-        fields["outputs"][name] = _per_node(out[name], meta.shape)
-        fields["output_units"][name] = meta.unit
-        fields["output_dims"][name] = ["node", *meta.dims]
+        fields["values"][name] = _per_node(out[name], meta.shape)
+        fields["units"][name] = meta.unit
+        fields["dims"][name] = ["node", *meta.dims]
         if meta.labels and meta.shape:
-            fields["output_labels"][name] = list(meta.labels)
-        fields["output_descriptions"][name] = meta.description
-    return fields
+            fields["labels"][name] = list(meta.labels)
+        fields["descriptions"][name] = meta.description
+    return Outputs(**fields)
 
 
 def _with_outputs(result: Result, derived: dict) -> Result:
     """``result`` with the task's derived outputs (name -> (values, unit, dims, labels, description)) added."""
-    fields = {k: dict(getattr(result, k)) for k in ("outputs", "output_units", "output_dims", "output_labels",
-                                                     "output_descriptions")}
+    fields = {k: dict(getattr(result.outputs, k)) for k in ("values", "units", "dims", "labels", "descriptions")}
     for name, (values, unit, dims, labels, description) in derived.items():
-        if name in fields["outputs"]:
+        if name in fields["values"]:
             raise ValueError(f"derived output {name!r} clashes with an element output")
-        fields["outputs"][name] = np.asarray(values, float)
-        fields["output_units"][name] = unit
-        fields["output_dims"][name] = list(dims)
+        fields["values"][name] = np.asarray(values, float)
+        fields["units"][name] = unit
+        fields["dims"][name] = list(dims)
         if labels:
-            fields["output_labels"][name] = list(labels)
-        fields["output_descriptions"][name] = description
-    return replace(result, **fields)
+            fields["labels"][name] = list(labels)
+        fields["descriptions"][name] = description
+    return replace(result, outputs=Outputs(**fields))
 
 
 def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
@@ -105,22 +102,22 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
     joint_units, q_units = units_from_model(built.human.pin_model)
     spec = built.spec
     result = Result(
-        time=out["time"].ravel(), joint_names=built.joint_names, joint_units=joint_units, q_units=q_units,
-        q=out["q"].T, v=out["v"].T, a=out["a"].T,
-        tau_muscle=out["tau_muscle"].T, tau_contact=out["tau_contact"].T, tau_reserve=out["tau_reserve"].T,
-        com_position=out["com"].T, com_velocity=out["com_velocity"].T, objective=outcome.objective,
-        **_muscle_fields(built, out), **_contact_fields(built, out), **_declared_outputs(built, out),
-        parameters=built.parameters(outcome.x),
-        parameter_units={p.name: p.unit for p in spec.parameters},
-        parameter_free={p.name: p.free for p in spec.parameters},
-        reports=list(spec.reports),
-        objective_terms=dict(zip(built.readback.term_names, terms.tolist())),
-        constraint_violations=worst_violations(built, outcome.g),
-        solver="ipopt", status=outcome.status, converged=outcome.success, iterations=outcome.iterations,
-        wall_time=outcome.wall_time, transcription=spec.method, n_intervals=spec.intervals,
-        midpoint_acceleration=built.midpoint_acceleration,
-        problem_text=spec.text, problem_path=str(spec.path), model_path=str(spec.urdf),
-        model_sha256=file_sha256(spec.urdf), subject=spec.subject, gravity=gravity,
+        motion=Motion(time=out["time"].ravel(), joint_names=built.joint_names, joint_units=joint_units,
+                      q_units=q_units, q=out["q"].T, v=out["v"].T, a=out["a"].T,
+                      com_position=out["com"].T, com_velocity=out["com_velocity"].T),
+        forces=Forces(tau_muscle=out["tau_muscle"].T, tau_contact=out["tau_contact"].T,
+                      tau_reserve=out["tau_reserve"].T, muscles=_muscles(built, out), contacts=_contacts(built, out)),
+        outputs=_declared_outputs(built, out),
+        parameters=Parameters(values=built.parameters(outcome.x), units={p.name: p.unit for p in spec.parameters},
+                              free={p.name: p.free for p in spec.parameters}),
+        solve=Solve(objective=outcome.objective, objective_terms=dict(zip(built.readback.term_names, terms.tolist())),
+                    constraint_violations=worst_violations(built, outcome.g),
+                    solver="ipopt", status=outcome.status, converged=outcome.success, iterations=outcome.iterations,
+                    wall_time=outcome.wall_time, transcription=spec.method, n_intervals=spec.intervals,
+                    midpoint_acceleration=built.midpoint_acceleration),
+        provenance=Provenance(problem_text=spec.text, problem_path=str(spec.path), reports=list(spec.reports),
+                              model_path=str(spec.urdf), model_sha256=file_sha256(spec.urdf), subject=spec.subject,
+                              gravity=gravity),
     )
     tasks = registry()
     for report in spec.reports:
@@ -133,7 +130,7 @@ def result_from_solution(built: BuiltProblem, outcome: SolveOutcome) -> Result:
         units.update(value_units)
     summary["objective"] = float(outcome.objective)
     units["objective"] = "1"
-    return replace(result, summary=summary, summary_units=units)
+    return replace(result, summary=Summary(values=summary, units=units))
 
 
 class PreparedProblem:
@@ -217,8 +214,8 @@ def coarse_guess(spec: ProblemSpec, out=None, stop=None, factor: int = COARSE_FA
     prepared = PreparedProblem(build_problem(coarse), stop)
     result = prepared.solve(out=None)
     if out is not None:
-        print(f"warm start: {coarse.intervals} intervals, {result.iterations} iterations, "
-              f"{result.wall_time:.1f} s, {result.status}", file=out, flush=True)
+        print(f"warm start: {coarse.intervals} intervals, {result.solve.iterations} iterations, "
+              f"{result.solve.wall_time:.1f} s, {result.status}", file=out, flush=True)
     return result, prepared.guess()
 
 
@@ -287,6 +284,7 @@ def solve_problem(spec: ProblemSpec, out=None, warm_start: bool = True, guess=No
     prepared = PreparedProblem(built, stop)
     result = prepared.solve(warm_start=built.x0 if warm else None, out=out)
     if coarse is not None:
-        result = replace(result, iterations=result.iterations + coarse.iterations,
-                         wall_time=result.wall_time + coarse.wall_time)
+        solve = replace(result.solve, iterations=result.solve.iterations + coarse.solve.iterations,
+                        wall_time=result.solve.wall_time + coarse.solve.wall_time)
+        result = replace(result, solve=solve)
     return result, prepared

@@ -49,9 +49,9 @@ def evaluate(inner: InnerProblem, names: list, design, warm, criterion: str, ter
     except RuntimeError as exc:          # CasADi evaluation errors (NaN in a function, ...)
         return Evaluation(None, f"Error: {str(exc).strip().splitlines()[-1][:200]}", 0, float("nan"))
     if not result.converged:
-        return Evaluation(None, result.status, result.iterations, result.wall_time)
+        return Evaluation(None, result.status, result.solve.iterations, result.solve.wall_time)
     value = CRITERIA[criterion](result, term)
     if not np.isfinite(value):
-        return Evaluation(None, f"{result.status} (criterion {value})", result.iterations, result.wall_time)
-    return Evaluation(value, result.status, result.iterations, result.wall_time,
+        return Evaluation(None, f"{result.status} (criterion {value})", result.solve.iterations, result.solve.wall_time)
+    return Evaluation(value, result.status, result.solve.iterations, result.solve.wall_time,
                       inner.prepared.last_x.copy(), result)

@@ -12,7 +12,7 @@ from dataclasses import fields, replace
 import numpy as np
 
 from iid_pin.base.errors import UserError
-from iid_pin.result import OuterHistory, Result
+from iid_pin.result import OuterHistory, Result, Summary
 from iid_pin.nlp.complex import ComplexOptions, initial_draws, minimize
 from iid_pin.solve.inner import Evaluation, build_inner, evaluate
 
@@ -146,20 +146,21 @@ def _outer_result(spec, evaluator, run, lower, upper, k, wall_time, options) -> 
                  "restart_scatter": o.restart_scatter, "starts": o.starts,
                  "initial_draws": initial_draws(options, k), "initial_scatter": o.initial_scatter})
     best = evaluator.best.result
-    summary = {**best.summary, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
-    units = {**best.summary_units, "outer_criterion": "1" if o.criterion == "max_max" else "",
+    summary = {**best.summary.values, "outer_criterion": evaluator.best.value, "outer_evaluations": run.evaluations}
+    units = {**best.summary.units, "outer_criterion": "1" if o.criterion == "max_max" else "",
              "outer_evaluations": "1"}
-    return replace(best, solver=o.method, status=run.status, converged=run.converged, iterations=run.iterations,
-                   wall_time=wall_time, outer=outer, summary=summary, summary_units=units)
+    solve = replace(best.solve, solver=o.method, status=run.status, converged=run.converged,
+                    iterations=run.iterations, wall_time=wall_time)
+    return replace(best, solve=solve, outer=outer, summary=Summary(values=summary, units=units))
 
 
 def print_outer(result: Result, out=None) -> None:
     """The outer loop's headline: criterion, best design, evaluations."""
     out = out or sys.stdout
     h = result.outer
-    design = ", ".join(f"{n} = {result.parameters[n]:.6g}" for n in h.parameter_names)
+    design = ", ".join(f"{n} = {result.parameters.values[n]:.6g}" for n in h.parameter_names)
     failed = int(np.isnan(h.point_values).sum())
     print(f"outer criterion       {h.value:+.6e} ({h.criterion}{' ' + h.term if h.term else ''})", file=out)
     print(f"best design           {design}", file=out)
     print(f"outer evaluations     {len(h.point_values)} ({failed} failed inner solves), "
-          f"{result.iterations} iterations", file=out)
+          f"{result.solve.iterations} iterations", file=out)

@@ -22,15 +22,15 @@ def solve_row(problem, method: str, intervals: int, overrides=()) -> dict:
     result, prepared = solve_problem(spec, out=None)
     built = prepared.built
     total = time.perf_counter() - started
-    names = list(result.joint_names)
-    knee = math.degrees(result.q[-1, names.index("knee_angle")]) if "knee_angle" in names else float("nan")
+    names = list(result.motion.joint_names)
+    knee = math.degrees(result.motion.q[-1, names.index("knee_angle")]) if "knee_angle" in names else float("nan")
     return {
         "problem": Path(problem).stem, "transcription": method, "intervals": intervals,
         "variables": built.nlp["x"].shape[0], "constraints": built.nlp["g"].shape[0],
-        "iterations": result.iterations, "solve_time": result.wall_time, "build_time": total - result.wall_time,
-        "ms_per_iteration": 1e3 * result.wall_time / max(result.iterations, 1), "objective": result.objective,
-        "push_off_time": result.summary.get("push_off_time", float("nan")),
-        "jump_height": result.summary.get("jump_height", float("nan")), "knee_takeoff_deg": knee,
+        "iterations": result.solve.iterations, "solve_time": result.solve.wall_time, "build_time": total - result.solve.wall_time,
+        "ms_per_iteration": 1e3 * result.solve.wall_time / max(result.solve.iterations, 1), "objective": result.solve.objective,
+        "push_off_time": result.summary.values.get("push_off_time", float("nan")),
+        "jump_height": result.summary.values.get("jump_height", float("nan")), "knee_takeoff_deg": knee,
         "status": result.status,
     }
 
@@ -45,10 +45,10 @@ def fine_solve_row(problem, intervals: int, overrides=()) -> dict:
     cpu = time.process_time()
     result = prepared.solve(warm_start=built.x0 if guess is not None else None)
     cpu = time.process_time() - cpu
-    iterations = max(result.iterations, 1)
-    return {"N": intervals, "variables": built.nlp["x"].shape[0], "iterations": result.iterations,
-            "wall_ms": 1e3 * result.wall_time / iterations, "cpu_ms": 1e3 * cpu / iterations,
-            "objective": result.objective, "status": result.status, "load": os.getloadavg()[0]}
+    iterations = max(result.solve.iterations, 1)
+    return {"N": intervals, "variables": built.nlp["x"].shape[0], "iterations": result.solve.iterations,
+            "wall_ms": 1e3 * result.solve.wall_time / iterations, "cpu_ms": 1e3 * cpu / iterations,
+            "objective": result.solve.objective, "status": result.status, "load": os.getloadavg()[0]}
 
 
 def check_runs(problems, transcriptions, sizes, overrides=()) -> None:

@@ -76,8 +76,8 @@ def ours(problem: str, mesh: int, workdir: Path, name: str) -> tuple[Row, Path]:
     h5 = workdir / f"{name}.h5"
     write_result(h5, result)
     export_opensim(h5, workdir / name)
-    return Row("", mesh, "iid_pin", wall, result.iterations, result.objective, float("nan"), result.status,
-               result.wall_time), workdir / name / name
+    return Row("", mesh, "iid_pin", wall, result.solve.iterations, result.solve.objective, float("nan"), result.status,
+               result.solve.wall_time), workdir / name / name
 
 
 def like_ours(workdir: Path, urdf: Path = URDF) -> Path:

@@ -61,7 +61,7 @@ class Comparison:
     @property
     def ratio(self) -> float:
         """Outer wall time over the single NLP's."""
-        return self.outer.wall_time / self.single.wall_time
+        return self.outer.wall_time / self.single.solve.wall_time
 
 
 def single_nlp(path, intervals: int | None = None, overrides=()) -> tuple[Side, dict]:
@@ -72,8 +72,8 @@ def single_nlp(path, intervals: int | None = None, overrides=()) -> tuple[Side, 
     by_name = {p.name: p for p in spec.parameters}
     started = time.perf_counter()
     single, _ = solve_problem(replace(spec, outer=None), out=None)
-    side = Side(CRITERIA[o.criterion](single, o.term), {n: single.parameters[n] for n in o.parameters}, 1,
-                single.iterations, time.perf_counter() - started, single.status, dict(single.summary))
+    side = Side(CRITERIA[o.criterion](single, o.term), {n: single.parameters.values[n] for n in o.parameters}, 1,
+                single.solve.iterations, time.perf_counter() - started, single.status, dict(single.summary.values))
     return side, {n: (by_name[n].lower, by_name[n].upper) for n in o.parameters}
 
 
@@ -82,8 +82,8 @@ def outer_side(spec, out=None) -> Side:
     started = time.perf_counter()
     result = solve_outer(spec, out=out)
     h = result.outer
-    return Side(float(h.value), {n: result.parameters[n] for n in spec.outer.parameters}, len(h.point_values),
-                result.iterations, time.perf_counter() - started, result.status, dict(result.summary))
+    return Side(float(h.value), {n: result.parameters.values[n] for n in spec.outer.parameters}, len(h.point_values),
+                result.solve.iterations, time.perf_counter() - started, result.status, dict(result.summary.values))
 
 
 def compare(path, intervals: int | None = None, overrides=(), out=None) -> Comparison:
@@ -110,8 +110,8 @@ def restarts_from(spec, designs: list) -> list:
         fixed = prepared.solve(parameters=design)
         result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
         value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
-        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 2,
-                          fixed.iterations + result.iterations, time.perf_counter() - started, result.status))
+        sides.append(Side(value, {n: result.parameters.values[n] for n in o.parameters}, 2,
+                          fixed.solve.iterations + result.solve.iterations, time.perf_counter() - started, result.status))
     return sides
 
 
@@ -132,7 +132,7 @@ def multistart(path, count: int, seed: int = 0, intervals: int | None = None, ov
         started = time.perf_counter()
         result = prepared.solve()
         value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
-        sides.append(Side(value, {n: result.parameters[n] for n in o.parameters}, 1, result.iterations,
+        sides.append(Side(value, {n: result.parameters.values[n] for n in o.parameters}, 1, result.solve.iterations,
                           time.perf_counter() - started, result.status))
     built.layout = start
     return sides

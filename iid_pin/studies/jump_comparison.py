@@ -54,13 +54,13 @@ def fitted_design(result, spec) -> dict:
     """The design control points of ``spec``'s coordinates that reproduce ``result``'s joint motion: a
     least-squares fit at its points (exact for a B-spline motion of the same knots), the tied ones from the
     first, clipped into the bounds."""
-    tau = result.time / result.time[-1]
+    tau = result.motion.time / result.motion.time[-1]
     design = {}
     for c in spec.coordinates:
         if c.parameterization != "bspline" or not c.design:
             continue
         basis = basis_matrices(c.control_points, c.order, tau)[0]
-        points, *_ = np.linalg.lstsq(basis, result.q[:, result.joint(c.name)], rcond=None)
+        points, *_ = np.linalg.lstsq(basis, result.motion.q[:, result.motion.joint(c.name)], rcond=None)
         for name, value in zip(control_names(c), points):
             design.setdefault(name, float(np.clip(value, *c.bounds)))
     return design
@@ -72,7 +72,7 @@ def inner_at(spec, design: dict) -> Side:
     started = time.perf_counter()
     inner = build_inner(spec)
     e = evaluate(inner, o.parameters, np.array([design[n] for n in o.parameters]), None, o.criterion, o.term)
-    summary = {} if e.result is None else dict(e.result.summary)
+    summary = {} if e.result is None else dict(e.result.summary.values)
     return Side(np.nan if e.value is None else e.value, {n: design[n] for n in o.parameters}, 1, e.iterations,
                 time.perf_counter() - started, e.status, summary)
 
@@ -85,8 +85,8 @@ def compare_jump(path, nlp_path, nlp_overrides=(), overrides=(), out=None) -> Ju
     started = time.perf_counter()
     result, _ = solve_problem(nlp_spec)
     o = spec.outer
-    nlp = Side(CRITERIA[o.criterion](result, o.term), {}, 1, result.iterations, time.perf_counter() - started,
-               result.status, dict(result.summary))
+    nlp = Side(CRITERIA[o.criterion](result, o.term), {}, 1, result.solve.iterations, time.perf_counter() - started,
+               result.status, dict(result.summary.values))
     same_file, bounds = single_nlp(path, overrides=overrides)
     check = inner_at(spec, fitted_design(result, spec))
     return JumpComparison(nlp, same_file, check, outer_side(spec, out), bounds)

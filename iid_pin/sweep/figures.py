@@ -16,7 +16,7 @@ def write_figures(cases: list, rows: list, out_dir: Path, load, references: dict
     written = []
     for report, hooks in registry().sweep_hooks.items():
         if hooks.figures is not None:
-            mine = {n: r for n, r in results.items() if report in r.reports}
+            mine = {n: r for n, r in results.items() if report in r.provenance.reports}
             written += hooks.figures(cases, mine, folder, references or {})
     return written
 

@@ -130,13 +130,15 @@ def _store(study, case, outcome: CaseOutcome, out_dir: Path, start: str) -> Case
     if outcome.result is None:
         return CaseRecord(case.name, "error", False, outcome.status, 0, float("nan"), "", start)
     try:
-        r = replace(outcome.result, case=case.identity(study), notes=START_NOTE + start)
+        r = outcome.result
+        r = replace(r, provenance=replace(r.provenance, case=case.identity(study), notes=START_NOTE + start))
         path = write_result(case_path(out_dir, case), r)
     except Exception as exc:      # noqa: BLE001 - recorded as the case's status
         result = outcome.result
-        return CaseRecord(case.name, "error", False, error_status(exc), result.iterations, result.wall_time, "",
-                          start)
-    return CaseRecord(case.name, "solved", r.converged, r.status, r.iterations, r.wall_time, str(path), start)
+        return CaseRecord(case.name, "error", False, error_status(exc), result.solve.iterations,
+                          result.solve.wall_time, "", start)
+    return CaseRecord(case.name, "solved", r.converged, r.status, r.solve.iterations, r.solve.wall_time, str(path),
+                      start)
 
 
 def _running(client, active: dict) -> int:

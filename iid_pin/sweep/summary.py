@@ -39,8 +39,8 @@ class Row:
 
 
 def _headline(result) -> tuple[dict, dict]:
-    values, units = dict(result.summary), dict(result.summary_units)
-    if result.n_muscles:
+    values, units = dict(result.summary.values), dict(result.summary.units)
+    if result.forces.muscles.count:
         values["peak_activation"], units["peak_activation"] = float(np.nanmax(muscle_ratio(result))), "1"
     return values, units
 

@@ -33,7 +33,7 @@ def write_validation(cases: list, rows: list, out_dir: Path, load, references: d
     results = {r.case: load(r.file) for r in rows if r.converged and r.file}
     written, tables = [], []
     for report, hooks in registry().sweep_hooks.items():
-        mine = {n: r for n, r in results.items() if report in r.reports}
+        mine = {n: r for n, r in results.items() if report in r.provenance.reports}
         if hooks.validate is not None and mine:
             paths, text = hooks.validate(cases, mine, references, out_dir)
             written += paths

@@ -47,7 +47,7 @@ def profile_chatter(name: str, ratio: np.ndarray, threshold: float = 0.02) -> Ch
 def result_chatter(result, threshold: float = 0.02) -> list[Chatter]:
     """The chattering measures of every muscle of a result, from its f/N at the nodes."""
     ratio = muscle_ratio(result)
-    return [profile_chatter(name, ratio[:, i], threshold) for i, name in enumerate(result.muscle_names)]
+    return [profile_chatter(name, ratio[:, i], threshold) for i, name in enumerate(result.forces.muscles.names)]
 
 
 def chatter_table(chatters: list[Chatter]) -> str:

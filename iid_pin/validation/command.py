@@ -98,7 +98,7 @@ def _run(args) -> int:
         results = _folder_results(Path(args.result))
         return _task_validator(results, str(args.result))(args, results, _quantities(args.quantity))
     result = load_result(args.result)
-    own = [report for report in result.reports if report in registry().validators]
+    own = [report for report in result.provenance.reports if report in registry().validators]
     if own:                 # e.g. pedaling, by crank angle; a crank-rotation result is compared over time
         return registry().validators[own[0]](args, [(str(args.result), result)], _quantities(args.quantity))
     predicted = result_trial(result, str(args.result), mass=args.mass, displacement_origin=args.displacement_origin)
@@ -108,8 +108,8 @@ def _run(args) -> int:
     rows = build_report(predicted, references, alignment, _quantities(args.quantity), window, args.points)
 
     notes = _trial_notes(references)
-    if not getattr(result, "converged", True):
-        notes.insert(0, f"the result did NOT converge (status: {getattr(result, 'status', '?')})")
+    if not result.converged:
+        notes.insert(0, f"the result did NOT converge (status: {result.status})")
     pred = ", ".join(f"{k} {v:.4g}" for k, v in predicted.info.items())
     if pred:
         notes.insert(0, f"predicted: {pred}")
@@ -143,7 +143,7 @@ def _run(args) -> int:
 def _task_validator(results: list, folder: str):
     """The validator of the task whose report the folder's results carry (one task per folder)."""
     validators = registry().validators
-    owners = list(dict.fromkeys(report for _, r in results for report in r.reports if report in validators))
+    owners = list(dict.fromkeys(report for _, r in results for report in r.provenance.reports if report in validators))
     if len(owners) != 1:
         found = ", ".join(owners) or "none"
         raise UserError(f"a folder of results is validated by its task (reports with their own comparison: "

@@ -109,17 +109,18 @@ def cumulative_integral(t, y) -> np.ndarray:
 def result_mass(result, source: str | None = None) -> float | None:
     """Body mass of a Result: subject['mass'], a summary mass, or the mass of its URDF model without the
     environment bodies its stored problem names (a crank is not the person)."""
-    subject = getattr(result, "subject", None) or {}
+    provenance = result.provenance
+    subject = provenance.subject
     if subject.get("mass"):
         return float(subject["mass"])
-    summary = getattr(result, "summary", None) or {}
+    summary = result.summary.values
     for key in ("mass", "body_mass", "subject_mass", "model_mass"):
         if summary.get(key):
             return float(summary[key])
     if summary.get("body_weight"):
-        gravity = np.asarray(getattr(result, "gravity", (0.0, 0.0, -9.81)), dtype=float)
+        gravity = np.asarray(provenance.gravity, dtype=float)
         return float(summary["body_weight"]) / float(np.linalg.norm(gravity))
-    path = getattr(result, "model_path", "") or ""
+    path = provenance.model_path
     if path and Path(path).is_file():
         try:
             import pinocchio as pin
@@ -127,7 +128,7 @@ def result_mass(result, source: str | None = None) -> float | None:
             from iid_pin.model.environment import stored_environment_joints
 
             model = pin.buildModelFromUrdf(str(path))
-            environment = set(stored_environment_joints(model, getattr(result, "problem_text", "")))
+            environment = set(stored_environment_joints(model, provenance.problem_text))
         except Exception:  # an unreadable model or stored problem: the caller asks for --mass
             return None
         return float(sum(model.inertias[j].mass for j in range(model.njoints) if j not in environment))
@@ -140,33 +141,33 @@ def result_trial(result, source: str, mass: float | None = None, displacement_or
     ``displacement_origin``: 'start' (COM height minus its value at t = 0) or 'standing' (minus the
     summary's standing_com_height, the model standing upright).
     """
-    time = np.asarray(result.time, dtype=float).reshape(-1)
+    time = np.asarray(result.motion.time, dtype=float).reshape(-1)
     if time.size < 2 or np.any(np.diff(time) <= 0):
         raise UserError("result time must have at least 2 strictly increasing nodes", file=source, key="time")
     mass = mass if mass is not None else result_mass(result, source)
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    com = np.asarray(result.com_position, dtype=float)
+    com = np.asarray(result.motion.com_position, dtype=float)
     series["com_displacement"] = (time, com[:, 2] - _origin(result, com, displacement_origin, source))
-    series["com_velocity"] = (time, np.asarray(result.com_velocity, dtype=float)[:, 2])
-    forces = np.asarray(result.contact_force, dtype=float)
+    series["com_velocity"] = (time, np.asarray(result.motion.com_velocity, dtype=float)[:, 2])
+    forces = np.asarray(result.forces.contacts.force, dtype=float)
     if mass is not None and forces.ndim == 3 and forces.shape[1] > 0:
         fz = np.sum(forces[:, :, 2], axis=1) / mass
         series["grf"] = (time, fz)
         series["grf_impulse"] = (time, cumulative_integral(time, fz))
-    q = np.asarray(result.q, dtype=float)
-    names = list(result.joint_names)
-    units = list(getattr(result, "joint_units", None) or [])
-    if q.ndim == 2 and q.shape[1] == len(names) and getattr(result, "q_units", None) is None:
+    q = np.asarray(result.motion.q, dtype=float)
+    names = list(result.motion.joint_names)
+    units = list(result.motion.joint_units)
+    if q.ndim == 2 and q.shape[1] == len(names) and result.motion.q_units is None:
         for j, name in enumerate(names):
             rotational = units[j] == "rad" if len(units) == len(names) else not is_translational(name)
             if rotational:
                 series[name] = (time, np.degrees(q[:, j]))
-    outputs = getattr(result, "outputs", None) or {}
+    outputs = result.outputs.values
     for name in output_quantities():
         if name in outputs and np.asarray(outputs[name]).shape == time.shape:
             series[name] = (time, np.asarray(outputs[name], dtype=float))
     events = {"start": float(time[0]), "takeoff": float(time[-1]), "end": float(time[-1])}
-    info = {k: float(v) for k, v in (getattr(result, "summary", None) or {}).items()
+    info = {k: float(v) for k, v in result.summary.values.items()
             if isinstance(v, (int, float, np.floating))}
     if mass is not None:
         info.setdefault("mass", float(mass))
@@ -178,7 +179,7 @@ def _origin(result, com, origin: str, source) -> float:
     if origin == "start":
         return float(com[0, 2])
     if origin == "standing":
-        summary = getattr(result, "summary", None) or {}
+        summary = result.summary.values
         if "standing_com_height" not in summary:
             raise UserError("has no summary 'standing_com_height' for --displacement-origin standing",
                             file=source, key="standing_com_height")

@@ -108,9 +108,9 @@ def locate_model(result: Result, result_file: str | os.PathLike | None = None,
     file with the same name and hash next to the result file, in the project's urdf/ folder or in
     `search_dirs`. Raises UserError naming the missing file otherwise. An empty model_sha256 accepts the
     first file with the right name. ``command`` is the one the message suggests with ``--model``."""
-    if not result.model_path:
+    if not result.provenance.model_path:
         raise UserError("the result names no model (model_path is empty)", file=result_file, key="model_path")
-    recorded = Path(result.model_path)
+    recorded = Path(result.provenance.model_path)
     base = Path(result_file).resolve().parent if result_file is not None else Path.cwd()
     candidates = [recorded if recorded.is_absolute() else base / recorded]
     if not recorded.is_absolute():
@@ -123,12 +123,12 @@ def locate_model(result: Result, result_file: str | os.PathLike | None = None,
         if key in seen or not path.is_file():
             continue
         seen.add(key)
-        if not result.model_sha256 or file_sha256(path) == result.model_sha256:
+        if not result.provenance.model_sha256 or file_sha256(path) == result.provenance.model_sha256:
             return path
         changed.append(str(path))
     looked = ", ".join(dict.fromkeys(str(p) for p in candidates))
-    msg = (f"model file {recorded.name!r} (recorded as {result.model_path!r}, sha256 "
-           f"{result.model_sha256[:12]}...) not found; looked in: {looked}.")
+    msg = (f"model file {recorded.name!r} (recorded as {result.provenance.model_path!r}, sha256 "
+           f"{result.provenance.model_sha256[:12]}...) not found; looked in: {looked}.")
     if changed:
         msg += (f" A file of that name exists but its content differs (the model changed after the solve): "
                 f"{', '.join(changed)}.")
@@ -155,7 +155,7 @@ def result_model_file(result: Result, result_file=None, model_file=None, say=Non
     urdf = Path(model_file)
     if not urdf.is_file():
         raise UserError("model file not found", file=urdf)
-    if result.model_sha256 and file_sha256(urdf) != result.model_sha256 and say is not None:
+    if result.provenance.model_sha256 and file_sha256(urdf) != result.provenance.model_sha256 and say is not None:
         say(f"warning: {urdf} is not the model the result was computed with (sha256 differs)")
     return urdf
 
@@ -167,8 +167,8 @@ def load_scene(result: Result, result_file: str | os.PathLike | None = None, *, 
     say = progress or (lambda line: None)
     urdf = result_model_file(result, result_file, model_file, say)
     say(f"model: {urdf}")
-    model, muscles = load_model(urdf, result.subject)
-    move_stored_joints(model, result.problem_text, file=result_file)
+    model, muscles = load_model(urdf, result.provenance.subject)
+    move_stored_joints(model, result.provenance.problem_text, file=result_file)
     scene = build_scene(model, urdf, result, muscles=muscles, fps=fps, progress=say)
     for line in scene.warnings:
         say(f"warning: {line}")
@@ -319,9 +319,9 @@ def static_configuration(model: pin.Model, result: Result) -> np.ndarray:
     """The neutral configuration with every coordinate that stays constant through the result at its value (the
     fixed ones: a crank's centre and radius set by fixed prismatic joints), for drawing the links' shapes."""
     q = pin.neutral(model)
-    if result.nq == model.nq == model.nv and result.n_nodes:
-        constant = np.ptp(result.q, axis=0) == 0.0
-        q[constant] = result.q[0, constant]
+    if result.motion.nq == model.nq == model.nv and result.n_nodes:
+        constant = np.ptp(result.motion.q, axis=0) == 0.0
+        q[constant] = result.motion.q[0, constant]
     return q
 
 
@@ -381,7 +381,7 @@ def _capsules(model, data, fid: int, node: str, color) -> list[Part]:
 # ----------------------------------------------------------------------------------------------- motion
 def frame_times(result: Result, fps: float) -> np.ndarray:
     """Frame times from 0 to the final time at `fps` frames per second (the final time included)."""
-    t_end = float(result.time[-1] - result.time[0])
+    t_end = float(result.motion.time[-1] - result.motion.time[0])
     n = max(int(math.floor(t_end * fps + 1e-9)), 0)
     times = np.arange(n + 1) / fps
     if t_end - times[-1] > 1e-9:
@@ -405,26 +405,26 @@ def _interp(result_time: np.ndarray, times: np.ndarray, values: np.ndarray) -> n
 
 
 def _configurations(model: pin.Model, result: Result, times: np.ndarray) -> np.ndarray:
-    t = result.time - result.time[0]
+    t = result.motion.time - result.motion.time[0]
     qs = np.empty((times.size, model.nq))
     for i, ti in enumerate(times):
         k = int(np.clip(np.searchsorted(t, ti, side="right") - 1, 0, max(t.size - 2, 0)))
         if t.size == 1:
-            qs[i] = result.q[0]
+            qs[i] = result.motion.q[0]
             continue
         u = float(np.clip((ti - t[k]) / max(t[k + 1] - t[k], 1e-15), 0.0, 1.0))
-        qs[i] = pin.interpolate(model, result.q[k], result.q[k + 1], u)
+        qs[i] = pin.interpolate(model, result.motion.q[k], result.motion.q[k + 1], u)
     return qs
 
 
 def check_compatible(model: pin.Model, result: Result, model_file=None) -> None:
     """Raise UserError if the result's coordinates do not belong to `model`."""
-    if result.nq != model.nq or result.nv != model.nv:
-        raise UserError(f"the result has nq={result.nq}, nv={result.nv} but the model has nq={model.nq}, "
+    if result.motion.nq != model.nq or result.motion.nv != model.nv:
+        raise UserError(f"the result has nq={result.motion.nq}, nv={result.motion.nv} but the model has nq={model.nq}, "
                         f"nv={model.nv}", file=model_file, key="joint_names")
     names = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv == 1]
-    if len(names) == model.nv and names != result.joint_names:
-        diff = [f"{a}!={b}" for a, b in zip(result.joint_names, names) if a != b][:4]
+    if len(names) == model.nv and names != result.motion.joint_names:
+        diff = [f"{a}!={b}" for a, b in zip(result.motion.joint_names, names) if a != b][:4]
         raise UserError(f"the result's joint names do not match the model's ({', '.join(diff)})",
                         file=model_file, key="joint_names")
 
@@ -471,16 +471,16 @@ def build_scene(model: pin.Model, urdf_path: str | os.PathLike, result: Result, 
 
     ratio = _muscle_ratio_at(result, times)
     for m in muscles:
-        col = result.muscle_names.index(m.name) if m.name in result.muscle_names else None
+        col = result.forces.muscles.names.index(m.name) if m.name in result.forces.muscles.names else None
         p, t = _muscle(m, point_pos, None if col is None else ratio[:, col], levels)
         parts += p
         tracks += t
-    if muscles and any(m.name not in result.muscle_names for m in muscles):
-        missing = [m.name for m in muscles if m.name not in result.muscle_names]
+    if muscles and any(m.name not in result.forces.muscles.names for m in muscles):
+        missing = [m.name for m in muscles if m.name not in result.forces.muscles.names]
         warnings.append(f"no force data for muscle(s) {', '.join(missing)}: drawn grey")
 
     mass = float(pin.computeTotalMass(model))
-    weight = mass * float(np.linalg.norm(result.gravity)) if mass > 0 else 1000.0
+    weight = mass * float(np.linalg.norm(result.provenance.gravity)) if mass > 0 else 1000.0
     p, t = _contacts(result, times, ARROW_LENGTH_PER_BODY_WEIGHT / weight)
     parts += p
     tracks += t
@@ -488,7 +488,7 @@ def build_scene(model: pin.Model, urdf_path: str | os.PathLike, result: Result, 
     parts += p
     tracks += t
 
-    all_points = [link_pos.reshape(-1, 3), _interp(result.time, times, result.com_position), lo[None], hi[None]]
+    all_points = [link_pos.reshape(-1, 3), _interp(result.motion.time, times, result.motion.com_position), lo[None], hi[None]]
     all_points += [v for v in point_pos.values()]
     pts = np.concatenate(all_points, axis=0)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -528,9 +528,9 @@ def _muscle_points(model, muscles: list, urdf_path) -> dict:
 
 
 def _muscle_ratio_at(result: Result, times: np.ndarray) -> np.ndarray:
-    if result.n_muscles == 0:
+    if result.forces.muscles.count == 0:
         return np.zeros((times.size, 0))
-    return _interp(result.time, times, muscle_ratio(result))
+    return _interp(result.motion.time, times, muscle_ratio(result))
 
 
 def _muscle(m, point_pos: dict, ratio: np.ndarray | None, levels: int):
@@ -560,9 +560,9 @@ def _contacts(result: Result, times: np.ndarray, length_per_newton: float):
     parts, tracks = [], []
     color = style.rgba(style.COLORS["force"])
     head = 0.06
-    for c, name in enumerate(result.contact_names):
-        force = _interp(result.time, times, result.contact_force[:, c, :])
-        cop = _interp(result.time, times, result.contact_cop[:, c, :])
+    for c, name in enumerate(result.forces.contacts.names):
+        force = _interp(result.motion.time, times, result.forces.contacts.force[:, c, :])
+        cop = _interp(result.motion.time, times, result.forces.contacts.cop[:, c, :])
         magnitude = np.linalg.norm(force, axis=1)
         visible = np.all(np.isfinite(cop), axis=1) & np.isfinite(magnitude) & (magnitude > 1.0)
         origin = np.where(visible[:, None], cop, 0.0)
@@ -582,7 +582,7 @@ def _contacts(result: Result, times: np.ndarray, length_per_newton: float):
 
 
 def _com(result: Result, times: np.ndarray):
-    com = _interp(result.time, times, result.com_position)
+    com = _interp(result.motion.time, times, result.motion.com_position)
     ground = com * np.array([1.0, 1.0, 0.0])
     color = style.rgba(style.COLORS["com"])
     disc = _rot4(np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), (0.0, 0.0, 0.002))

@@ -11,7 +11,7 @@ from iid_pin.viz import style
 
 def muscle_heat_map(result: Result, x: np.ndarray, xlabel: str, title: str = "Muscle force over strength") -> Figure:
     """Heat map of muscle f/N at the points ``x`` (time, crank angle, ...), one row per muscle."""
-    nm = result.n_muscles
+    nm = result.forces.muscles.count
     with style.context():
         fig, axes = style.new_figure(1, 1, height=max(2.4, 1.2 + 0.28 * nm))
         ax = axes[0, 0]
@@ -23,7 +23,7 @@ def muscle_heat_map(result: Result, x: np.ndarray, xlabel: str, title: str = "Mu
             [x[0] - 0.5, x[0] + 0.5])
         mesh = ax.pcolormesh(edges, np.arange(nm + 1) - 0.5, ratio, cmap=style.MUSCLE_CMAP, vmin=0.0,
                              vmax=1.0, shading="flat")
-        ax.set_yticks(np.arange(nm), labels=result.muscle_names)
+        ax.set_yticks(np.arange(nm), labels=result.forces.muscles.names)
         ax.set_ylim(nm - 0.5, -0.5)
         ax.grid(False)
         ax.set_xlabel(xlabel)

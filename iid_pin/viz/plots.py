@@ -39,8 +39,8 @@ def _suffix(label: str | None) -> str:
 
 def plot_joint_angles(result: Result, *, fig: Figure | None = None, label: str | None = None) -> Figure:
     """Joint coordinates over time: angles in degrees (top), translations in m (bottom, if any)."""
-    units = result.config_units
-    names = result.joint_names if result.nq == result.nv else [f"q[{i}]" for i in range(result.nq)]
+    units = result.motion.config_units
+    names = result.motion.joint_names if result.motion.nq == result.motion.nv else [f"q[{i}]" for i in range(result.motion.nq)]
     angles = [i for i, u in enumerate(units) if u == "rad"]
     lengths = [i for i, u in enumerate(units) if u == "m"]
     groups = [(angles, np.degrees, style.label("joint angle", "deg"))]
@@ -50,7 +50,7 @@ def plot_joint_angles(result: Result, *, fig: Figure | None = None, label: str |
         fig, axes = _figure(fig, len(groups))
         for ax, (columns, convert, ylabel) in zip(axes, groups):
             for i in columns:
-                ax.plot(result.time, convert(result.q[:, i]), label=names[i] + _suffix(label))
+                ax.plot(result.motion.time, convert(result.motion.q[:, i]), label=names[i] + _suffix(label))
             ax.set_ylabel(ylabel)
             if columns:
                 ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), ncols=1 + len(columns) // 12,
@@ -67,10 +67,10 @@ def plot_com(result: Result, *, fig: Figure | None = None, label: str | None = N
     with style.context():
         fig, axes = _figure(fig, 2)
         color = style.COLORS["com"] if label is None else None
-        axes[0].plot(result.time, result.com_position[:, 2], color=color, label="COM height" + _suffix(label))
+        axes[0].plot(result.motion.time, result.motion.com_position[:, 2], color=color, label="COM height" + _suffix(label))
         axes[0].set_ylabel(style.label("COM height", "m"))
         axes[0].set_title("Centre of mass")
-        axes[1].plot(result.time, result.com_velocity[:, 2], color=color,
+        axes[1].plot(result.motion.time, result.motion.com_velocity[:, 2], color=color,
                      label="COM vertical velocity" + _suffix(label))
         axes[1].axhline(0.0, color="0.5", linewidth=0.8)
         axes[1].set_ylabel(style.label("COM vertical velocity", "m/s"))
@@ -85,23 +85,23 @@ def plot_grf(result: Result, *, fig: Figure | None = None, label: str | None = N
     """Contact (ground-reaction) force components in N and centre of pressure in m, per contact."""
     with style.context():
         fig, axes = _figure(fig, 2)
-        if result.n_contacts == 0:
+        if result.forces.contacts.count == 0:
             style.note(axes[0], "no contacts in this result")
             style.note(axes[1], "no contacts in this result")
             return fig
-        for c, name in enumerate(result.contact_names):
+        for c, name in enumerate(result.forces.contacts.names):
             ls = _LINESTYLES[c % len(_LINESTYLES)]
             for k, comp in enumerate(_COMPONENTS):
-                force = result.contact_force[:, c, k]
+                force = result.forces.contacts.force[:, c, k]
                 if comp == "y" and not np.any(np.abs(force) > 1e-9):
                     continue  # the lateral force of a sagittal model is zero: leave it out
-                axes[0].plot(result.time, force, ls, color=style.COLORS[comp],
+                axes[0].plot(result.motion.time, force, ls, color=style.COLORS[comp],
                              label=f"{name} F{comp}" + _suffix(label))
             for k, comp in enumerate(_COMPONENTS[:2]):
-                cop = result.contact_cop[:, c, k]
+                cop = result.forces.contacts.cop[:, c, k]
                 if comp == "y" and not np.any(np.abs(np.nan_to_num(cop)) > 1e-9):
                     continue
-                axes[1].plot(result.time, cop, ls, color=style.COLORS[comp],
+                axes[1].plot(result.motion.time, cop, ls, color=style.COLORS[comp],
                              label=f"{name} COP {comp}" + _suffix(label))
         axes[0].axhline(0.0, color="0.5", linewidth=0.8)
         axes[0].set_ylabel(style.label("contact force", "N"))
@@ -115,16 +115,16 @@ def plot_grf(result: Result, *, fig: Figure | None = None, label: str | None = N
 
 def plot_muscles(result: Result) -> Figure:
     """Heat map of muscle f/N over time, one row per muscle (names as tick labels)."""
-    return muscle_heat_map(result, result.time, style.label("time", "s"))
+    return muscle_heat_map(result, result.motion.time, style.label("time", "s"))
 
 
 def plot_objective_terms(result: Result) -> Figure:
     """Horizontal bars of the weighted objective terms (they sum to the objective)."""
-    terms = result.objective_terms
+    terms = result.solve.objective_terms
     with style.context():
         fig, axes = style.new_figure(1, 1, height=max(2.0, 1.2 + 0.35 * len(terms)), sharex=False)
         ax = axes[0, 0]
-        ax.set_title(f"Objective = {result.objective:.6g}")
+        ax.set_title(f"Objective = {result.solve.objective:.6g}")
         if not terms:
             style.note(ax, "no objective terms recorded")
             return fig
@@ -175,10 +175,10 @@ def plot_chatter(result: Result) -> Figure:
 FIGURES: tuple[tuple[str, Callable[[Result], Figure], Callable[[Result], bool]], ...] = (
     ("joint_angles", plot_joint_angles, lambda r: True),
     ("com", plot_com, lambda r: True),
-    ("grf", plot_grf, lambda r: r.n_contacts > 0),
-    ("muscles", plot_muscles, lambda r: r.n_muscles > 0),
-    ("chatter", plot_chatter, lambda r: r.n_muscles > 0),
-    ("objective", plot_objective_terms, lambda r: bool(r.objective_terms)),
+    ("grf", plot_grf, lambda r: r.forces.contacts.count > 0),
+    ("muscles", plot_muscles, lambda r: r.forces.muscles.count > 0),
+    ("chatter", plot_chatter, lambda r: r.forces.muscles.count > 0),
+    ("objective", plot_objective_terms, lambda r: bool(r.solve.objective_terms)),
 )
 
 

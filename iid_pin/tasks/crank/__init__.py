@@ -16,7 +16,7 @@ VALIDATION_QUANTITIES = {"crank_angle": ("Crank angle", "deg"), "crank_rotation"
 
 def owns(result) -> bool:
     """Whether the result is a crank-rotation one (its problem selected the ``crank`` report)."""
-    return REPORT in result.reports
+    return REPORT in result.provenance.reports
 
 
 def register(registry) -> None:

@@ -27,7 +27,7 @@ def plot_crank(results: dict[str, Result] | Result, references: dict | None = No
         for i, (label, result) in enumerate(results.items()):
             color = f"C{i}"
             for ax, (name, _, _) in zip(axes, QUANTITIES):
-                ax.plot(result.time, result.outputs[name], color=color, label=label or None)
+                ax.plot(result.motion.time, result.outputs.values[name], color=color, label=label or None)
                 if name in references.get(label, {}):
                     t, v = references[label][name]
                     ax.plot(t, v, color=color, linestyle="--", label=f"{label} measured" if label else "measured")
@@ -43,7 +43,7 @@ def plot_crank(results: dict[str, Result] | Result, references: dict | None = No
 def plot_activity(results: dict[str, Result]) -> Figure:
     """Muscle f/N against time, one panel per muscle, one line per result."""
     first = next(iter(results.values()))
-    names = first.muscle_names
+    names = first.forces.muscles.names
     rows = max(1, (len(names) + 2) // 3)
     with style.context():
         fig, axes = style.new_figure(rows, 3, height=1.8 * rows + 0.6)
@@ -51,7 +51,7 @@ def plot_activity(results: dict[str, Result]) -> Figure:
         for i, (label, result) in enumerate(results.items()):
             ratio = muscle_ratio(result)
             for k, name in enumerate(names):
-                flat[k].plot(result.time, ratio[:, result.muscle(name)], color=f"C{i}", label=label or None)
+                flat[k].plot(result.motion.time, ratio[:, result.forces.muscles.index(name)], color=f"C{i}", label=label or None)
         for k, ax in enumerate(flat):
             if k < len(names):
                 ax.set_title(names[k], fontsize=9)

@@ -52,7 +52,7 @@ def _muscle_power(result, built) -> dict:
     muscles = next((e for e in built.elements if e.kind == "muscle"), None)
     if muscles is None or not muscles.names:
         return {}
-    out = result.outputs
+    out = result.outputs.values
     name = muscles.name
     power = mechanical_power(out[f"{name}_fiber_force"], out[f"{name}_fiber_velocity"])
     m = _goal_params(built, "metabolic_energy", MARGARIA_SETTINGS)
@@ -81,13 +81,13 @@ def crank_outputs(result, built) -> dict:
     loop, handle, sign = _crank_loop(built, crank)
     model = built.human.pin_model
     data = model.createData()
-    c = result.joint_names.index(crank)
+    c = result.motion.joint_names.index(crank)
     crank_id = model.getJointId(crank)
     n = result.n_nodes
-    force = sign * result.outputs[f"{loop.name}_force_on_b"]        # the hand's force on the handle
+    force = sign * result.outputs.values[f"{loop.name}_force_on_b"]        # the hand's force on the handle
     normal, tangential, moment, radius = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     for k in range(n):
-        q = result.q[k]
+        q = result.motion.q[k]
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)
         axis = joint_axis(model, data, crank_id)
@@ -97,17 +97,17 @@ def crank_outputs(result, built) -> dict:
         out = arm / radius[k]
         clockwise = -np.cross(axis, out)
         normal[k], tangential[k] = force[k] @ out, force[k] @ clockwise
-        moment[k] = float((np.array(loop.jacobian(q)).T @ result.outputs[f"{loop.name}_wrench"][k])[c])
-    arm_joints = {name: i for i, name in enumerate(result.joint_names)
+        moment[k] = float((np.array(loop.jacobian(q)).T @ result.outputs.values[f"{loop.name}_wrench"][k])[c])
+    arm_joints = {name: i for i, name in enumerate(result.motion.joint_names)
                   if i in built_optimized(built) and name != crank}
     derived = {
-        "crank_angle": (np.degrees(result.q[:, c]), "deg", ["node"], [],
+        "crank_angle": (np.degrees(result.motion.q[:, c]), "deg", ["node"], [],
                         "crank angle: 0 = handle forward, counterclockwise seen from above > 0"),
-        "crank_rotation": (np.degrees(result.q[0, c] - result.q[:, c]), "deg", ["node"], [],
+        "crank_rotation": (np.degrees(result.motion.q[0, c] - result.motion.q[:, c]), "deg", ["node"], [],
                            "clockwise rotation of the crank since the start"),
-        "crank_velocity": (np.degrees(result.v[:, c]), "deg/s", ["node"], [], "crank angular velocity"),
-        "crank_acceleration": (np.degrees(result.a[:, c]), "deg/s^2", ["node"], [], "crank angular acceleration"),
-        "handle_speed": (radius * np.abs(result.v[:, c]), "m/s", ["node"], [], "speed of the handle along the circle"),
+        "crank_velocity": (np.degrees(result.motion.v[:, c]), "deg/s", ["node"], [], "crank angular velocity"),
+        "crank_acceleration": (np.degrees(result.motion.a[:, c]), "deg/s^2", ["node"], [], "crank angular acceleration"),
+        "handle_speed": (radius * np.abs(result.motion.v[:, c]), "m/s", ["node"], [], "speed of the handle along the circle"),
         "hand_force": (force, "N", ["node", "xyz"], ["x", "y", "z"], "force of the hand on the handle, world axes"),
         "hand_force_normal": (normal, "N", ["node"], [],
                               "hand force along the crank arm, > 0 away from the crank centre"),
@@ -115,7 +115,7 @@ def crank_outputs(result, built) -> dict:
                                   "hand force across the crank arm, > 0 turning the crank clockwise"),
         "crank_moment": (moment, "N m", ["node"], [],
                          "moment of the hand force about the crank axis, > 0 counterclockwise (= I a + B v)"),
-        "joint_angles": (np.degrees(result.q[:, list(arm_joints.values())]), "deg", ["node", "joint"],
+        "joint_angles": (np.degrees(result.motion.q[:, list(arm_joints.values())]), "deg", ["node", "joint"],
                          list(arm_joints), "arm joint angles (shoulder horizontal flexion, elbow flexion)"),
     }
     derived.update(_muscle_power(result, built))
@@ -165,9 +165,9 @@ def plateau_fraction(time: np.ndarray, speed: np.ndarray, level: float = 0.8) ->
 
 def crank_report(result, built) -> tuple[dict, dict]:
     """Crank angle travelled, duration, peak crank velocity, peak hand forces, metabolic energy (both models)."""
-    out = result.outputs
-    time = result.time
-    crank = result.joint_names.index(_crank_joint(built))
+    out = result.outputs.values
+    time = result.motion.time
+    crank = result.motion.joint_names.index(_crank_joint(built))
     m = _goal_params(built, "metabolic_energy", MARGARIA_SETTINGS)
     values = {
         "start_angle": round(float(out["crank_angle"][0]), 9) + 0.0,     # no "-0.0000"
@@ -179,7 +179,7 @@ def crank_report(result, built) -> tuple[dict, dict]:
         "handle_speed_plateau": plateau_fraction(time, out["handle_speed"]),
         "peak_hand_force_normal": _peak(out["hand_force_normal"]),
         "peak_hand_force_tangential": _peak(out["hand_force_tangential"]),
-        "rest_velocity": float(max(abs(result.v[0, crank]), abs(result.v[-1, crank]))),
+        "rest_velocity": float(max(abs(result.motion.v[0, crank]), abs(result.motion.v[-1, crank]))),
     }
     units = {"start_angle": "deg", "crank_angle_travelled": "deg", "duration": "s", "peak_crank_velocity": "deg/s",
              "peak_handle_speed": "m/s", "handle_speed_peaks": "1", "handle_speed_plateau": "1",

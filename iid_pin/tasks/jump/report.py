@@ -12,13 +12,13 @@ def jump_summary(result, body_weight: float, standing_com_height: float) -> tupl
     """Push-off time, take-off COM height and vertical velocity, apex and jump height, peak vertical GRF.
 
     Jump height is the rise of the COM above its upright-standing height: z(T) + vz(T)²/2g − z_stand."""
-    gravity = float(np.linalg.norm(result.gravity))
-    z, vz = float(result.com_position[-1, 2]), float(result.com_velocity[-1, 2])
+    gravity = float(np.linalg.norm(result.provenance.gravity))
+    z, vz = float(result.motion.com_position[-1, 2]), float(result.motion.com_velocity[-1, 2])
     apex = z + max(vz, 0.0) ** 2 / (2 * gravity)
-    force = result.contact_force
+    force = result.forces.contacts.force
     total_fz = force[:, :, 2].sum(axis=1) if force.size else np.zeros(result.n_nodes)
     values = {
-        "push_off_time": float(result.time[-1]),
+        "push_off_time": float(result.motion.time[-1]),
         "takeoff_com_height": z,
         "takeoff_com_vertical_velocity": vz,
         "apex_com_height": apex,

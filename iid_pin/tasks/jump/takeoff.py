@@ -24,11 +24,11 @@ from iid_pin.model.muscles import active_force_length, fiber_state, force_veloci
 def muscle_state(result, human, point: int = -1, element: str = "muscles") -> list[dict]:
     """Per muscle at ``point`` (default take-off): l_f/l_opt, f_L, v_f/(v_max l_opt), f_V and the activation
     (outputs ``<element>_lengthening_velocity`` and ``<element>_activation`` of the muscles element)."""
-    velocity = result.outputs[f"{element}_lengthening_velocity"]
-    activation = result.outputs.get(f"{element}_activation")
+    velocity = result.outputs.values[f"{element}_lengthening_velocity"]
+    activation = result.outputs.values.get(f"{element}_activation")
     rows = []
     for j, muscle in enumerate(human.muscles):
-        l_f, v_f, _ = (float(x) for x in fiber_state(muscle, float(result.muscle_length[point, j]),
+        l_f, v_f, _ = (float(x) for x in fiber_state(muscle, float(result.forces.muscles.length[point, j]),
                                                         float(velocity[point, j])))
         l_n = l_f / muscle.optimal_fiber_length
         v_n = v_f / (muscle.max_contraction_velocity * muscle.optimal_fiber_length)

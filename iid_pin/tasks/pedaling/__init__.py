@@ -13,7 +13,7 @@ FIGURES = "iid_pin.tasks.pedaling.figures"
 
 def owns(result) -> bool:
     """Whether the result is a pedaling one (its problem selected the ``pedaling`` report)."""
-    return REPORT in result.reports
+    return REPORT in result.provenance.reports
 
 
 def register(registry) -> None:
@@ -24,7 +24,7 @@ def register(registry) -> None:
     registry.labels.extend(LABELS)
     registry.add("plots", "pedaling", Plot(lazy(f"{FIGURES}:plot_pedaling"), owns))
     registry.add("plots", "activity_revolution", Plot(lazy(f"{FIGURES}:plot_activity_revolution"),
-                                                      lambda r: owns(r) and r.n_muscles > 0))
+                                                      lambda r: owns(r) and r.forces.muscles.count > 0))
     registry.add("validators", REPORT, lazy("iid_pin.tasks.pedaling.validation:validate_results"))
     registry.add("condition_kinds", sweep.Condition.kind, sweep.CONDITION_KIND)
     registry.add("sweep_hooks", REPORT, SweepHooks(figures=lazy(f"{FIGURES}:sweep_figures")))

@@ -35,7 +35,7 @@ def _side(values: np.ndarray, k: int) -> np.ndarray:
 def plot_pedaling(result: Result) -> Figure:
     """Crank moment (both pedals and each), pedal angles to the horizontal, and the pedal forces along
     (normal) and across (tangential) the crank arm, against the crank angle."""
-    out = result.outputs
+    out = result.outputs.values
     x = out["crank_angle"]
     with style.context():
         fig, axes = style.new_figure(3, 1, height=7.6)
@@ -68,7 +68,7 @@ def plot_pedaling(result: Result) -> Figure:
 
 def plot_activity_revolution(result: Result) -> Figure:
     """Heat map of every muscle's f/N against the crank angle."""
-    fig = muscle_heat_map(result, result.outputs["crank_angle"], CRANK_LABEL,
+    fig = muscle_heat_map(result, result.outputs.values["crank_angle"], CRANK_LABEL,
                           title="Muscle force over strength over the revolution")
     _crank_axis(fig.axes[0])
     return fig
@@ -95,9 +95,9 @@ def plot_criteria(curves: list, title: str) -> Figure:
             for row, key, unit in ((0, "crank_moment", "N m"), (1, "pedal_angle", "deg")):
                 ax = axes[row, j]
                 for q, r in chosen:
-                    ax.plot(r.outputs["crank_angle"], _side(r.outputs[key], 0), color=colors[q], label=f"q = {q}")
+                    ax.plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), color=colors[q], label=f"q = {q}")
                 for r in max_max:
-                    ax.plot(r.outputs["crank_angle"], _side(r.outputs[key], 0), **MAX_MAX)
+                    ax.plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), **MAX_MAX)
                 _crank_axis(ax)
                 if j == 0:
                     ax.set_ylabel(style.label("crank moment" if row == 0 else "right pedal angle", unit))
@@ -114,7 +114,7 @@ def plot_conditions(curves: list, title: str) -> Figure:
         fig, axes = style.new_figure(2, 1, height=5.0)
         for name, r in curves:
             for row, key in enumerate(("crank_moment", "pedal_angle")):
-                axes[row, 0].plot(r.outputs["crank_angle"], _side(r.outputs[key], 0), label=name)
+                axes[row, 0].plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), label=name)
         axes[0, 0].set_ylabel(style.label("crank moment", "N m"))
         axes[1, 0].set_ylabel(style.label("right pedal angle", "deg"))
         axes[1, 0].set_xlabel(CRANK_LABEL)

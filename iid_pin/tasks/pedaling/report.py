@@ -24,10 +24,10 @@ SIDES = ("right", "left")
 
 
 def _index(result, joint: str, file) -> int:
-    if joint not in result.joint_names:
-        raise UserError(f"the pedaling outputs need a joint {joint!r}; the model's: {', '.join(result.joint_names)}",
+    if joint not in result.motion.joint_names:
+        raise UserError(f"the pedaling outputs need a joint {joint!r}; the model's: {', '.join(result.motion.joint_names)}",
                         file=file, key="study.reports")
-    return result.joint_names.index(joint)
+    return result.motion.joint_names.index(joint)
 
 
 def _pedal_loops(built) -> dict:
@@ -61,34 +61,34 @@ def pedaling_outputs(result, built) -> dict:
     n = result.n_nodes
     moment, normal, tangential = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
     for k in range(n):
-        q = result.q[k]
+        q = result.motion.q[k]
         pin.forwardKinematics(model, data, q)
         centre = data.oMi[model.getJointId("crank")].translation
         for side, pedal in enumerate(PEDALS):
             loop, sign = loops[pedal]
-            wrench = result.outputs[f"{loop.name}_wrench"][k]
+            wrench = result.outputs.values[f"{loop.name}_wrench"][k]
             moment[k, side] = float((np.array(loop.jacobian(q)).T @ wrench)[crank])
-            force = sign * result.outputs[f"{loop.name}_force_on_b"][k]
+            force = sign * result.outputs.values[f"{loop.name}_force_on_b"][k]
             arm = data.oMi[model.getJointId(pedal)].translation - centre
             radial = np.array([arm[0], 0.0, arm[2]]) / math.hypot(arm[0], arm[2])
             forward = np.array([radial[2], 0.0, -radial[0]])     # +y × radial: the spindle's direction of travel
             normal[k, side], tangential[k, side] = float(force @ radial), float(force @ forward)
-    angles = {name: i for i, name in enumerate(result.joint_names) if i != crank and i not in pedals}
-    pedal_angle = np.degrees(np.stack([result.q[:, crank] + result.q[:, p] for p in pedals], axis=1))
+    angles = {name: i for i, name in enumerate(result.motion.joint_names) if i != crank and i not in pedals}
+    pedal_angle = np.degrees(np.stack([result.motion.q[:, crank] + result.motion.q[:, p] for p in pedals], axis=1))
     return {
-        "crank_angle": (np.degrees(result.q[:, crank]), "deg", ["node"], [], "crank angle after the right top dead centre"),
+        "crank_angle": (np.degrees(result.motion.q[:, crank]), "deg", ["node"], [], "crank angle after the right top dead centre"),
         "pedal_angle": (pedal_angle, "deg", ["node", "side"], list(SIDES),
                         "pedal angle to the horizontal, toe down > 0 (crank + pedal joint angle)"),
         "crank_moment": (moment.sum(axis=1), "N m", ["node"], [],
                          "moment both pedals apply to the crank about the bottom bracket"),
         "crank_moment_by_leg": (moment, "N m", ["node", "side"], list(SIDES), "each pedal's share of the crank moment"),
-        "crank_power": (moment.sum(axis=1) * result.v[:, crank], "W", ["node"], [],
+        "crank_power": (moment.sum(axis=1) * result.motion.v[:, crank], "W", ["node"], [],
                         "crank moment x crank angular velocity"),
         "pedal_force_normal": (normal, "N", ["node", "side"], list(SIDES),
                                "foot force on the pedal along the crank arm, > 0 away from the bottom bracket"),
         "pedal_force_tangential": (tangential, "N", ["node", "side"], list(SIDES),
                                    "foot force on the pedal across the crank arm, > 0 driving the crank"),
-        "joint_angles": (np.degrees(result.q[:, list(angles.values())]), "deg", ["node", "joint"], list(angles),
+        "joint_angles": (np.degrees(result.motion.q[:, list(angles.values())]), "deg", ["node", "joint"], list(angles),
                          "leg joint angles (OpenSim signs: knee flexion < 0, ankle dorsiflexion > 0)"),
     }
 
@@ -117,18 +117,18 @@ def _peak(angle_deg: np.ndarray, values: np.ndarray) -> tuple[float, float]:
 def pedaling_report(result, built) -> tuple[dict, dict]:
     """Cadence, mean crank power (and the condition's), peak crank moment and the crank angle where it occurs,
     pedal-angle range, the criterion, the knee angle at bottom dead centre and how the work splits by leg."""
-    out = result.outputs
-    time = result.time
+    out = result.outputs.values
+    time = result.motion.time
     crank_angle = out["crank_angle"]
     moment = out["crank_moment"]
     peak, peak_angle = _peak(crank_angle, moment)
-    velocity = result.v[:, result.joint_names.index("crank")]
+    velocity = result.motion.v[:, result.motion.joint_names.index("crank")]
     total = _mean(time, out["crank_power"])
-    knees = [result.joint_names.index(n) for n in ("knee_angle_r",) if n in result.joint_names]
+    knees = [result.motion.joint_names.index(n) for n in ("knee_angle_r",) if n in result.motion.joint_names]
     values = {
         "cadence": _mean(time, velocity) * 60.0 / (2 * math.pi),
         "mean_crank_power": total,
-        "condition_power": float(result.parameters.get("power", math.nan)),
+        "condition_power": float(result.parameters.values.get("power", math.nan)),
         "peak_crank_moment": peak,
         "peak_crank_angle": peak_angle % 360.0,
         "peak_after_tdc": peak_angle % 180.0,
@@ -136,7 +136,7 @@ def pedaling_report(result, built) -> tuple[dict, dict]:
         "pedal_angle_min": float(np.min(out["pedal_angle"][:, 0])),
         "pedal_angle_max": float(np.max(out["pedal_angle"][:, 0])),
         "pedal_angle_range": float(np.ptp(out["pedal_angle"][:, 0])),
-        "criterion": float(result.objective),
+        "criterion": float(result.solve.objective),
         "right_leg_work_share": _mean(time, out["crank_moment_by_leg"][:, 0] * velocity) / total if total else math.nan,
     }
     units = {"cadence": "rpm", "mean_crank_power": "W", "condition_power": "W", "peak_crank_moment": "N m",
@@ -144,7 +144,7 @@ def pedaling_report(result, built) -> tuple[dict, dict]:
              "pedal_angle_min": "deg", "pedal_angle_max": "deg", "pedal_angle_range": "deg", "criterion": "1",
              "right_leg_work_share": "1"}
     if knees:
-        values["knee_flexion_bdc"] = -math.degrees(_at_angle(crank_angle, result.q[:, knees[0]], 180.0))
+        values["knee_flexion_bdc"] = -math.degrees(_at_angle(crank_angle, result.motion.q[:, knees[0]], 180.0))
         units["knee_flexion_bdc"] = "deg"
     return values, units
 

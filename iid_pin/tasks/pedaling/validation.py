@@ -101,12 +101,12 @@ def read_crank_reference(path) -> CrankCurves:
 
 def result_prediction(result, source: str) -> Prediction:
     """The pedaling outputs of a result as crank-angle curves (right side of two-sided outputs)."""
-    out = result.outputs
+    out = result.outputs.values
     if "crank_angle" not in out:
         raise UserError("is not a pedaling result (no crank_angle output: its problem needs "
                         '[study] reports = ["pedaling"])', file=source, key="outputs")
     curves = {q: (out[q][:, 0] if out[q].ndim == 2 else out[q]) for q in QUANTITIES if q in out}
-    case = result.case
+    case = result.provenance.case
     return Prediction(case.get("criterion") or Path(source).stem, case.get("condition", ""),
                       _revolution(source, out["crank_angle"], curves, "crank_angle"))
 
