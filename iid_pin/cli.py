@@ -37,8 +37,9 @@ def _print_summary(result, out_path, out=None) -> None:
         from iid_pin.solve.outer import print_outer
 
         print_outer(result, out)
-    scheme = f" ({result.solve.midpoint_acceleration} midpoint accelerations)" if result.solve.midpoint_acceleration else ""
-    print(f"transcription         {result.solve.transcription}, {result.solve.n_intervals} intervals{scheme}", file=out)
+    solve = result.solve
+    scheme = f" ({solve.midpoint_acceleration} midpoint accelerations)" if solve.midpoint_acceleration else ""
+    print(f"transcription         {solve.transcription}, {solve.n_intervals} intervals{scheme}", file=out)
     print(f"iterations            {result.solve.iterations}", file=out)
     print(f"wall time             {result.solve.wall_time:.2f} s", file=out)
     print(f"written               {out_path}", file=out)

@@ -49,7 +49,8 @@ def main(args) -> None:
                        .replace('urdf = "../urdf/squat_to_stand_knee.urdf"', f'urdf = "{urdf.resolve()}"'))
     result, _ = solve_problem(load_problem(problem, intervals=50), out=None)
     print(f"{args.near}, peak {args.peak:g}, width {args.width:g} rad: objective {result.solve.objective:.6f} "
-          f"({100 * (result.solve.objective - MOCO) / MOCO:+.2f} % against Moco's {MOCO}), {result.solve.iterations} iterations, "
+          f"({100 * (result.solve.objective - MOCO) / MOCO:+.2f} % against Moco's {MOCO}), "
+          f"{result.solve.iterations} iterations, "
           f"{result.status}")
     for subject, text in imported.approximations:
         if "fixed-point path" in text:

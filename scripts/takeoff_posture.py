@@ -40,7 +40,7 @@ def main() -> None:
     weight = -float(np.sum([i.mass for i in model.inertias])) * float(result.provenance.gravity[2])
     for k in range(len(result.motion.time) - args.last, len(result.motion.time)):
         s = com_split(model, result.motion.q[k], result.motion.v[k], result.motion.a[k])
-        fz = float("nan") if result.forces.contacts.force is None else float(np.sum(result.forces.contacts.force[k, :, 2])) / weight
+        fz = float(np.sum(result.forces.contacts.force[k, :, 2])) / weight
         print(f"| {result.motion.time[k]:.4f} | {fz:.2f} | {s['vz']:.2f} | {s['by_acceleration']:+.1f} | "
               f"{s['by_velocity']:+.1f} |")
     ankle = result.motion.q[-1][names.index("ankle_angle")]

@@ -62,7 +62,8 @@ def _load_model(result: Result, result_file: Path, model_file, say):
     from iid_pin.viz.geometry import result_model_file
 
     urdf = result_model_file(result, result_file, model_file, say, command="iid-pin export")
-    human = load_human(urdf, subject_height=result.provenance.subject.get("height"), subject_mass=result.provenance.subject.get("mass"))
+    subject = result.provenance.subject
+    human = load_human(urdf, subject_height=subject.get("height"), subject_mass=subject.get("mass"))
     move_stored_joints(human.pin_model, result.provenance.problem_text, file=result_file)
     osim = read_opensim_map(urdf)
     if osim is None:

@@ -26,7 +26,8 @@ def loads_columns(result: Result, motion: Motion, osim: OpenSimMap, frames: dict
     cols, forces = Columns(), []
     rot_c = osim.rotation
     model = motion.model
-    for i, name in enumerate(result.forces.contacts.names):
+    contacts = result.forces.contacts
+    for i, name in enumerate(contacts.names):
         fid = motion.frame(frames[name])
         joint = model.frames[fid].parentJoint
         bodies = [b for b in osim.bodies if b.load_share > 0
@@ -35,7 +36,7 @@ def loads_columns(result: Result, motion: Motion, osim: OpenSimMap, frames: dict
             cols.notes.append(f"contact {name!r}: no OpenSim body on its link carries loads (not exported)")
             continue
         _, origin, _, _ = link_kinematics(motion, fid)
-        force, moment, cop = (x[:, i] for x in (result.forces.contacts.force, result.forces.contacts.moment, result.forces.contacts.cop))
+        force, moment, cop = (x[:, i] for x in (contacts.force, contacts.moment, contacts.cop))
         point = np.where(np.all(np.isfinite(cop), axis=1)[:, None], cop, origin)
         torque = moment + np.cross(origin - point, force)
         shares = np.array([b.load_share for b in bodies]) / sum(b.load_share for b in bodies)

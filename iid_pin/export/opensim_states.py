@@ -149,7 +149,8 @@ def controls_columns(result: Result, osim: OpenSimMap, element: str | None) -> C
         j = result.motion.joint(a.joint)
         tau = result.forces.tau_reserve[:, j].copy()
         if unmapped:
-            tau += np.einsum("nm,nm->n", result.forces.muscles.moment_arm[:, unmapped, j], result.forces.muscles.force[:, unmapped])
+            muscles = result.forces.muscles
+            tau += np.einsum("nm,nm->n", muscles.moment_arm[:, unmapped, j], muscles.force[:, unmapped])
         sharing = sum(1 for b in osim.actuators if b.joint == a.joint)
         scale = next((c.scale for c in osim.coordinates if c.joint == a.joint), 1.0)
         cols.add(a.path, tau / (sharing * scale * a.optimal_force))

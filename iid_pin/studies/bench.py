@@ -22,13 +22,13 @@ def solve_row(problem, method: str, intervals: int, overrides=()) -> dict:
     result, prepared = solve_problem(spec, out=None)
     built = prepared.built
     total = time.perf_counter() - started
-    names = list(result.motion.joint_names)
+    names, solve = list(result.motion.joint_names), result.solve
     knee = math.degrees(result.motion.q[-1, names.index("knee_angle")]) if "knee_angle" in names else float("nan")
     return {
         "problem": Path(problem).stem, "transcription": method, "intervals": intervals,
         "variables": built.nlp["x"].shape[0], "constraints": built.nlp["g"].shape[0],
-        "iterations": result.solve.iterations, "solve_time": result.solve.wall_time, "build_time": total - result.solve.wall_time,
-        "ms_per_iteration": 1e3 * result.solve.wall_time / max(result.solve.iterations, 1), "objective": result.solve.objective,
+        "iterations": solve.iterations, "solve_time": solve.wall_time, "build_time": total - solve.wall_time,
+        "ms_per_iteration": 1e3 * solve.wall_time / max(solve.iterations, 1), "objective": solve.objective,
         "push_off_time": result.summary.values.get("push_off_time", float("nan")),
         "jump_height": result.summary.values.get("jump_height", float("nan")), "knee_takeoff_deg": knee,
         "status": result.status,

@@ -111,7 +111,8 @@ def restarts_from(spec, designs: list) -> list:
         result = prepared.solve(warm_start=prepared.last_x) if fixed.converged else fixed
         value = CRITERIA[o.criterion](result, o.term) if result.converged else float("nan")
         sides.append(Side(value, {n: result.parameters.values[n] for n in o.parameters}, 2,
-                          fixed.solve.iterations + result.solve.iterations, time.perf_counter() - started, result.status))
+                          fixed.solve.iterations + result.solve.iterations, time.perf_counter() - started,
+                          result.status))
     return sides
 
 

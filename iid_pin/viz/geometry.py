@@ -488,7 +488,8 @@ def build_scene(model: pin.Model, urdf_path: str | os.PathLike, result: Result, 
     parts += p
     tracks += t
 
-    all_points = [link_pos.reshape(-1, 3), _interp(result.motion.time, times, result.motion.com_position), lo[None], hi[None]]
+    all_points = [link_pos.reshape(-1, 3), _interp(result.motion.time, times, result.motion.com_position), lo[None],
+                  hi[None]]
     all_points += [v for v in point_pos.values()]
     pts = np.concatenate(all_points, axis=0)
     pts = pts[np.all(np.isfinite(pts), axis=1)]

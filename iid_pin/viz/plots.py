@@ -39,8 +39,9 @@ def _suffix(label: str | None) -> str:
 
 def plot_joint_angles(result: Result, *, fig: Figure | None = None, label: str | None = None) -> Figure:
     """Joint coordinates over time: angles in degrees (top), translations in m (bottom, if any)."""
-    units = result.motion.config_units
-    names = result.motion.joint_names if result.motion.nq == result.motion.nv else [f"q[{i}]" for i in range(result.motion.nq)]
+    motion = result.motion
+    units = motion.config_units
+    names = motion.joint_names if motion.nq == motion.nv else [f"q[{i}]" for i in range(motion.nq)]
     angles = [i for i, u in enumerate(units) if u == "rad"]
     lengths = [i for i, u in enumerate(units) if u == "m"]
     groups = [(angles, np.degrees, style.label("joint angle", "deg"))]
@@ -67,7 +68,8 @@ def plot_com(result: Result, *, fig: Figure | None = None, label: str | None = N
     with style.context():
         fig, axes = _figure(fig, 2)
         color = style.COLORS["com"] if label is None else None
-        axes[0].plot(result.motion.time, result.motion.com_position[:, 2], color=color, label="COM height" + _suffix(label))
+        axes[0].plot(result.motion.time, result.motion.com_position[:, 2], color=color,
+                     label="COM height" + _suffix(label))
         axes[0].set_ylabel(style.label("COM height", "m"))
         axes[0].set_title("Centre of mass")
         axes[1].plot(result.motion.time, result.motion.com_velocity[:, 2], color=color,

@@ -51,7 +51,8 @@ def plot_activity(results: dict[str, Result]) -> Figure:
         for i, (label, result) in enumerate(results.items()):
             ratio = muscle_ratio(result)
             for k, name in enumerate(names):
-                flat[k].plot(result.motion.time, ratio[:, result.forces.muscles.index(name)], color=f"C{i}", label=label or None)
+                flat[k].plot(result.motion.time, ratio[:, result.forces.muscles.index(name)], color=f"C{i}",
+                             label=label or None)
         for k, ax in enumerate(flat):
             if k < len(names):
                 ax.set_title(names[k], fontsize=9)

@@ -95,7 +95,8 @@ def plot_criteria(curves: list, title: str) -> Figure:
             for row, key, unit in ((0, "crank_moment", "N m"), (1, "pedal_angle", "deg")):
                 ax = axes[row, j]
                 for q, r in chosen:
-                    ax.plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), color=colors[q], label=f"q = {q}")
+                    ax.plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), color=colors[q],
+                            label=f"q = {q}")
                 for r in max_max:
                     ax.plot(r.outputs.values["crank_angle"], _side(r.outputs.values[key], 0), **MAX_MAX)
                 _crank_axis(ax)

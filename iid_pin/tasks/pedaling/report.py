@@ -24,10 +24,11 @@ SIDES = ("right", "left")
 
 
 def _index(result, joint: str, file) -> int:
-    if joint not in result.motion.joint_names:
-        raise UserError(f"the pedaling outputs need a joint {joint!r}; the model's: {', '.join(result.motion.joint_names)}",
+    names = result.motion.joint_names
+    if joint not in names:
+        raise UserError(f"the pedaling outputs need a joint {joint!r}; the model's: {', '.join(names)}",
                         file=file, key="study.reports")
-    return result.motion.joint_names.index(joint)
+    return names.index(joint)
 
 
 def _pedal_loops(built) -> dict:
@@ -76,7 +77,8 @@ def pedaling_outputs(result, built) -> dict:
     angles = {name: i for i, name in enumerate(result.motion.joint_names) if i != crank and i not in pedals}
     pedal_angle = np.degrees(np.stack([result.motion.q[:, crank] + result.motion.q[:, p] for p in pedals], axis=1))
     return {
-        "crank_angle": (np.degrees(result.motion.q[:, crank]), "deg", ["node"], [], "crank angle after the right top dead centre"),
+        "crank_angle": (np.degrees(result.motion.q[:, crank]), "deg", ["node"], [],
+                        "crank angle after the right top dead centre"),
         "pedal_angle": (pedal_angle, "deg", ["node", "side"], list(SIDES),
                         "pedal angle to the horizontal, toe down > 0 (crank + pedal joint angle)"),
         "crank_moment": (moment.sum(axis=1), "N m", ["node"], [],
