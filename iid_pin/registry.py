@@ -7,7 +7,7 @@ each through its ``register(registry)``.
 The core imports no task: it calls ``registry()`` when it needs one, so importing the core loads none.
 
 What a task registers (keyed by its report name where the piece belongs to the task's results, which name
-their reports in ``result.reports``):
+their reports in ``result.provenance.reports``):
 
 - ``goals``: term -> ``iid_pin.goals.Goal``
 - ``reports``: report name -> ``f(result, built) -> (values, units)``, the headline numbers

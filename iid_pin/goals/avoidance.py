@@ -235,13 +235,13 @@ def self_avoidance(ctx, params):
 def clearance_outputs(result, built, params, name: str, self_avoidance: bool) -> dict:
     """``NAME_clearance`` (node, m): the pair's smallest clearance at each node of the result."""
     f = clearance_function(SymbolicDynamics(built.human.pin_model, "native"), params, self_avoidance)
-    values = np.array([float(np.min(np.array(f(q)))) for q in result.q])
+    values = np.array([float(np.min(np.array(f(q)))) for q in result.motion.q])
     return {f"{name}_clearance": (values, "m", ["node"], [],
                                   f"clearance of goal {name}: distance minus radii, the smallest over its rows")}
 
 
 def clearance_summary(result, params, name: str) -> tuple:
     """``NAME_min_clearance`` (m): the smallest clearance over time, and its margin."""
-    values = result.outputs[f"{name}_clearance"]
+    values = result.outputs.values[f"{name}_clearance"]
     return ({f"{name}_min_clearance": float(np.min(values)), f"{name}_margin": _margin(params)},
             {f"{name}_min_clearance": "m", f"{name}_margin": "m"})

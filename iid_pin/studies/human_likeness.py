@@ -75,9 +75,9 @@ def jump_rows(result) -> dict:
     from iid_pin.validation.references import load_reference
     from iid_pin.validation.report import build_report
 
-    names = list(result.joint_names)
-    rows = {"knee at take-off (deg)": math.degrees(result.q[-1, names.index("knee_angle")]),
-            "ankle at take-off (deg)": math.degrees(result.q[-1, names.index("ankle_angle")])}
+    names = list(result.motion.joint_names)
+    rows = {"knee at take-off (deg)": math.degrees(result.motion.q[-1, names.index("knee_angle")]),
+            "ankle at take-off (deg)": math.degrees(result.motion.q[-1, names.index("ankle_angle")])}
     predicted = result_trial(result, "prediction")
     reference = load_reference(JUMP_REFERENCE)
     grf = build_report(predicted, [reference], parse_alignment("takeoff"), ["grf"], None, 501)[0]
@@ -91,7 +91,7 @@ def pedaling_rows(result) -> dict:
     """Right pedal: angle range, most toe-down and most heel-down (deg, toe down > 0); mean fore-aft foot force
     on the pedal over the top (330-30°) and the bottom (150-210°), N, > 0 forward; the effective share of the
     resultant pedal force over the downstroke (0-180°): ∫F_tangential / ∫|F|."""
-    out = result.outputs
+    out = result.outputs.values
     angle = np.asarray(out["crank_angle"]) % 360.0
     pedal = np.asarray(out["pedal_angle"])[:, 0]
     normal, tangential = (np.asarray(out[k])[:, 0] for k in ("pedal_force_normal", "pedal_force_tangential"))
@@ -110,7 +110,7 @@ def pedaling_rows(result) -> dict:
 
 def crank_rows(result) -> dict:
     """Number of crank (handle) speed maxima: one for a bell."""
-    return {"crank speed maxima": result.summary["handle_speed_peaks"]}
+    return {"crank speed maxima": result.summary.values["handle_speed_peaks"]}
 
 
 ROWS = {"jump": jump_rows, "pedaling": pedaling_rows, "crank": crank_rows}
@@ -119,8 +119,8 @@ ROWS = {"jump": jump_rows, "pedaling": pedaling_rows, "crank": crank_rows}
 def measure(case: Case, overrides=(), intervals: int | None = None, out=None) -> dict:
     """The case's target rows, with solve time, iterations, objective and convergence."""
     result, _ = solve_case(case, overrides, intervals, out)
-    rows = {"converged": bool(result.converged), "objective": float(result.objective),
-            "iterations": int(result.iterations), "solve time (s)": float(result.wall_time)}
+    rows = {"converged": bool(result.converged), "objective": float(result.solve.objective),
+            "iterations": int(result.solve.iterations), "solve time (s)": float(result.solve.wall_time)}
     if result.converged or case.study != "crank":
         try:
             rows.update(ROWS[case.study](result))

@@ -137,12 +137,12 @@ def test_point_swept_past_a_sphere_goes_around_at_the_margin(tmp_path):
     assert len(labels) == 61 and labels[0] == "goal clear point 0"
     result, _ = solve_problem(built.spec)
     assert result.converged, result.status
-    clearance = result.outputs["clear_clearance"]
-    assert result.output_units["clear_clearance"] == "m"
+    clearance = result.outputs.values["clear_clearance"]
+    assert result.outputs.units["clear_clearance"] == "m"
     assert clearance.min() == pytest.approx(0.05, abs=1e-6)
-    assert result.summary["clear_min_clearance"] == pytest.approx(0.05, abs=1e-6)
-    assert result.q[:, 1].max() > 0.3                 # went round above the sphere
-    distance = np.hypot(result.q[:, 0], result.q[:, 1] + 0.02)
+    assert result.summary.values["clear_min_clearance"] == pytest.approx(0.05, abs=1e-6)
+    assert result.motion.q[:, 1].max() > 0.3                 # went round above the sphere
+    distance = np.hypot(result.motion.q[:, 0], result.motion.q[:, 1] + 0.02)
     assert distance.min() == pytest.approx(0.35, abs=1e-6)
 
 
@@ -154,7 +154,7 @@ def test_a_segment_keeps_off_a_plane(tmp_path):
                     margin=0.0)
     result, _ = solve_problem(load_problem(path))
     assert result.converged, result.status
-    np.testing.assert_allclose(result.outputs["clear_clearance"], 0.05, atol=1e-4)
+    np.testing.assert_allclose(result.outputs.values["clear_clearance"], 0.05, atol=1e-4)
     built = build_problem(load_problem(path))
     assert "goal clear point 3 sample 1" in built.g_labels      # the two ends of the segment: two rows a point
 
@@ -166,8 +166,8 @@ def test_self_avoidance_of_a_frame_against_a_fixed_segment(tmp_path):
                               'offset_b = [0.0, -0.01, 0.0], radius = 0.1 }', goal="self_avoidance", margin=0.02)
     result, _ = solve_problem(load_problem(path))
     assert result.converged, result.status
-    assert result.outputs["clear_clearance"].min() == pytest.approx(0.02, abs=1e-6)
-    assert result.q[:, 1].max() > 0.1
+    assert result.outputs.values["clear_clearance"].min() == pytest.approx(0.02, abs=1e-6)
+    assert result.motion.q[:, 1].max() > 0.1
 
 
 @pytest.mark.parametrize("obstacle, body, key", [
@@ -229,5 +229,5 @@ def test_point_swept_past_a_box_or_a_capsule_touches_the_margin(tmp_path, obstac
     path = _problem(tmp_path, obstacle, margin=0.03)
     result, _ = solve_problem(load_problem(path))
     assert result.converged, result.status
-    assert result.outputs["clear_clearance"].min() == pytest.approx(0.03, abs=1e-5)
-    assert result.q[:, 1].max() > 0.15
+    assert result.outputs.values["clear_clearance"].min() == pytest.approx(0.03, abs=1e-5)
+    assert result.motion.q[:, 1].max() > 0.15

@@ -96,12 +96,12 @@ def test_rest_to_rest_minimum_acceleration_is_the_cubic(tmp_path):
                               "bounds = [-3, 3]\n")
     result, _ = solve_problem(load_problem(path))
     assert result.converged, result.status
-    p = result.parameters
+    p = result.parameters.values
     assert p["turn_b2"] == pytest.approx(0.3 * D, abs=2e-5) and p["turn_b3"] == pytest.approx(0.7 * D, abs=2e-5)
-    tau = result.time / 0.8
-    np.testing.assert_allclose(result.q[:, 0], D * (3 * tau**2 - 2 * tau**3), atol=2e-5)
-    np.testing.assert_allclose(result.a[:, 0], D * (6 - 12 * tau) / 0.8**2, atol=1e-3)
-    assert result.objective == pytest.approx(12 * D**2 * I_AXIS**2 / (0.8**4 * 10.0**2), rel=1e-3)
+    tau = result.motion.time / 0.8
+    np.testing.assert_allclose(result.motion.q[:, 0], D * (3 * tau**2 - 2 * tau**3), atol=2e-5)
+    np.testing.assert_allclose(result.motion.a[:, 0], D * (6 - 12 * tau) / 0.8**2, atol=1e-3)
+    assert result.solve.objective == pytest.approx(12 * D**2 * I_AXIS**2 / (0.8**4 * 10.0**2), rel=1e-3)
 
 
 @pytest.mark.parametrize("coordinate, key", [

@@ -43,8 +43,9 @@ def test_muscle_at_optimal_length_and_rest_has_unit_multipliers(svj):
     rows = len(svj.muscles)
     length = np.array([[m.tendon_slack_length + m.optimal_fiber_length * math.cos(m.pennation_angle)
                         for m in svj.muscles]])
-    result = SimpleNamespace(muscle_length=length, outputs={"muscles_lengthening_velocity": np.zeros((1, rows)),
-                                                             "muscles_activation": np.full((1, rows), 0.5)})
+    result = SimpleNamespace(forces=SimpleNamespace(muscles=SimpleNamespace(length=length)),
+                             outputs=SimpleNamespace(values={"muscles_lengthening_velocity": np.zeros((1, rows)),
+                                                             "muscles_activation": np.full((1, rows), 0.5)}))
     for row in muscle_state(result, svj):
         assert row["l_norm"] == pytest.approx(1.0, abs=1e-9)
         assert row["f_V"] == pytest.approx(1.0, abs=1e-6) and row["activation"] == 0.5
