@@ -44,4 +44,5 @@ GENERIC_GOALS = MappingProxyType({
                                 CONSTRAINT_ONLY),
     "metabolic_energy": Goal(metabolics.metabolic_energy, dict(metabolics.MARGARIA_PARAMS)),
     "bhargava_energy": Goal(metabolics.bhargava_energy, dict(metabolics.BHARGAVA_PARAMS)),
+    "force_rate_energy": Goal(metabolics.force_rate_cost, dict(metabolics.FORCE_RATE_PARAMS)),
 })

@@ -2,9 +2,10 @@
 iid_pin.model.metabolics (Margaria 1968, or Bhargava et al. 2004 as OpenSim smooths it)."""
 
 import casadi as ca
+import numpy as np
 
-from iid_pin.model.metabolics import (BHARGAVA_SETTINGS, MARGARIA_SETTINGS, bhargava_rate, margaria_rate,
-                                      mechanical_power, muscle_masses)
+from iid_pin.model.metabolics import (BHARGAVA_SETTINGS, MARGARIA_SETTINGS, bhargava_rate, force_rate_energy,
+                                      margaria_rate, mechanical_power, muscle_masses)
 
 
 def check_margaria(params) -> tuple:
@@ -32,13 +33,15 @@ def check_bhargava(params) -> dict:
 
 
 def fiber_power(ctx, muscles):
-    """(nm, K) mechanical power of each fibre, −F_fibre·v_fibre (W)."""
-    return mechanical_power(ctx.output(f"{muscles.name}_fiber_force"), ctx.output(f"{muscles.name}_fiber_velocity"))
+    """(nm, K) mechanical power of each fibre's contractile part, −F_active·v_fibre (W): the passive fibre
+    force is elastic, its work is stored and returned, not paid for by the muscle's metabolism."""
+    return mechanical_power(ctx.output(f"{muscles.name}_active_fiber_force"),
+                            ctx.output(f"{muscles.name}_fiber_velocity"))
 
 
 def metabolic_energy(ctx, params):
     """∫ Σ_i Ė_i dt (J), Ė_i = P_i/μ with μ = 0.25 while muscle i shortens and −1.2 while it lengthens
-    (Margaria 1968), P_i = −F_i v_i of its fibre; the switch smoothed over ``smoothing`` W."""
+    (Margaria 1968), P_i = −F_i v_i of its fibre's active force; the switch smoothed over ``smoothing`` W."""
     mu_s, mu_l, eps = check_margaria(params)
     muscles = ctx.element("muscle", params.get("muscles"))
     return ctx.integral(ca.sum1(margaria_rate(fiber_power(ctx, muscles), mu_s, mu_l, eps)))
@@ -62,5 +65,25 @@ def bhargava_energy(ctx, params):
     return ctx.integral(ca.sum1(rate))
 
 
+def check_force_rate(params) -> float:
+    """The force-rate goal's coefficient k (s), or a KeyError."""
+    k = params["coefficient"]
+    if isinstance(k, bool) or not isinstance(k, (int, float)) or not k >= 0:
+        raise KeyError(f"coefficient must be a number >= 0 (s), got {k!r}")
+    return float(k)
+
+
+def force_rate_cost(ctx, params):
+    """∫ Σ_i k·F_max,i·l_opt,i·(d(f_i/F_max,i)/dt)² dt (J): the metabolic cost of developing force (Doke & Kuo
+    2007; van der Zee & Kuo 2021), by differences between consecutive points."""
+    k = check_force_rate(params)
+    muscles = ctx.element("muscle", params.get("muscles"))
+    force = ctx.output(f"{muscles.name}_force") / muscles.max_force[:, None]
+    dt = ca.DM(np.diff(ctx.tau)).T * ctx.T
+    capacity = ca.DM([m.max_isometric_force * m.optimal_fiber_length for m in muscles.muscles])
+    return force_rate_energy(force[:, 1:] - force[:, :-1], ca.repmat(dt, force.shape[0], 1), capacity, k)
+
+
 MARGARIA_PARAMS = {**MARGARIA_SETTINGS, "muscles": None}
 BHARGAVA_PARAMS = {**BHARGAVA_SETTINGS, "muscles": None}
+FORCE_RATE_PARAMS = {"coefficient": 0.01, "muscles": None}

@@ -7,6 +7,8 @@ DM (reading a solution back): one formula for both.
   computes it with ``use_smoothing = true`` (tanh switches) and its defaults: activation, maintenance and
   shortening heat, mechanical work of the contractile element (negative work included), the total per muscle
   never below zero, the heat never below 1 W per kg of muscle; no basal rate.
+- The cost of force development (Doke & Kuo 2007, J Exp Biol 210:2390; van der Zee & Kuo 2021, J Exp Biol
+  224:jeb233965), which neither of the two prices: Ė = k·F_max·l_opt·(d(f/F_max)/dt)², k in s.
 """
 
 import math
@@ -48,6 +50,16 @@ def margaria_rate(power, shortening=MARGARIA_SHORTENING, lengthening=MARGARIA_LE
     else:
         positive, negative = ca.fmax(power, 0), ca.fmin(power, 0)
     return positive / shortening + negative / lengthening
+
+
+def force_rate_energy(force_steps, dt, capacity, coefficient):
+    """J: Σ_i k·W_i Σ_k (Δf̃_ik)²/Δt_k, the time integral of k·W_i·(df̃_i/dt)² by differences between
+    consecutive points, with f̃ = f/F_max, W_i = F_max,i·l_opt,i (J) and k = ``coefficient`` (s).
+    ``force_steps`` (n, K−1): Δf̃ between consecutive points; ``dt`` (1, K−1) their time steps (s);
+    ``capacity`` (n, 1) W_i."""
+    per_muscle = force_steps**2 / dt
+    return coefficient * ca.sum1(capacity * ca.sum2(per_muscle)) if isinstance(per_muscle, (ca.MX, ca.SX, ca.DM)) \
+        else coefficient * float((capacity.reshape(-1, 1) * per_muscle).sum())
 
 
 def muscle_mass(max_isometric_force: float, optimal_fiber_length: float, specific_tension: float = SPECIFIC_TENSION,

@@ -23,7 +23,7 @@ def register(registry) -> None:
     """Put the crank pieces into ``registry``."""
     registry.add("goals", "crank_rotation", Goal(
         crank_rotation, {"crank": "crank", "start": "A", "start_points": dict(START_POINTS), "angle": ROTATION_DEG,
-                         "loop": None}, CONSTRAINT_ONLY, guess=rotation_guess))
+                         "loop": None, "rest_acceleration": False}, CONSTRAINT_ONLY, guess=rotation_guess))
     registry.add("reports", REPORT, crank_report)
     registry.add("derived_outputs", REPORT, crank_outputs)
     registry.labels.extend(LABELS)

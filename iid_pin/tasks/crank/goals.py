@@ -43,7 +43,8 @@ def rotation_guess(params) -> dict:
 
 def crank_rotation(ctx, params):
     """Rest to rest: the crank starts at its start point with zero velocity and stops, at zero velocity, after
-    turning clockwise by ``angle`` degrees. Checks before the solve that the arm can reach the handle along the
+    turning clockwise by ``angle`` degrees; with ``rest_acceleration`` also at zero acceleration (the crank held
+    at rest before and after, the hand's force on it continuous). Checks before the solve that the arm can reach the handle along the
     whole arc."""
     crank, first, last = rotation(params)
     if crank not in ctx.joint_names:
@@ -55,6 +56,11 @@ def crank_rotation(ctx, params):
         ctx.constraint("crank start", ctx.q[i, 0] - first, [f"{crank}(0) at start point {params['start']}"])
     ctx.constraint("crank end", ctx.q[i, -1] - last, [f"{crank}(T) after {params['angle']:g} deg clockwise"])
     ctx.constraint("crank rest", ctx.v[i, [0, -1]], [f"v {crank}(0)", f"v {crank}(T)"])
+    still = params["rest_acceleration"]
+    if not isinstance(still, bool):
+        raise KeyError(f"rest_acceleration must be true or false, got {still!r}")
+    if still:   # at rest before and after: no net moment on the crank, so no acceleration either
+        ctx.constraint("crank still", ctx.a[i, [0, -1]], [f"a {crank}(0)", f"a {crank}(T)"])
     if ctx.model is not None:
         check_reach(ctx.model, ctx.q_reference, crank, first, last,
                     ctx.element("loop", params.get("loop")), [ctx.joint_names[j] for j in ctx.free_index])

@@ -54,7 +54,7 @@ def _muscle_power(result, built) -> dict:
         return {}
     out = result.outputs
     name = muscles.name
-    power = mechanical_power(out[f"{name}_fiber_force"], out[f"{name}_fiber_velocity"])
+    power = mechanical_power(out[f"{name}_active_fiber_force"], out[f"{name}_fiber_velocity"])   # as the goal
     m = _goal_params(built, "metabolic_energy", MARGARIA_SETTINGS)
     margaria = np.array(margaria_rate(power, m["shortening_efficiency"], m["lengthening_efficiency"], m["smoothing"]))
     b = _goal_params(built, "bhargava_energy", BHARGAVA_SETTINGS)
@@ -67,7 +67,7 @@ def _muscle_power(result, built) -> dict:
                             b["smoothing"], b["fiber_length_smoothing"], b["minimum_heat_rate"])
     labels = list(muscles.names)
     return {
-        "fiber_power": (power, "W", ["node", "muscle"], labels, "mechanical power of each fibre, -F v (> 0 shortening)"),
+        "fiber_power": (power, "W", ["node", "muscle"], labels, "mechanical power of each fibre's active force, -F v (> 0 shortening)"),
         "metabolic_power": (margaria, "W", ["node", "muscle"], labels,
                             "metabolic power P/mu of each muscle (Margaria 1968; the problem's efficiencies and switch)"),
         "bhargava_power": (np.array(rate), "W", ["node", "muscle"], labels,
