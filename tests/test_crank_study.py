@@ -62,7 +62,7 @@ def test_bundled_study_has_the_four_start_points():
     starts = [next(g for g in c.spec.goals if g.term == "crank_rotation").params["start"] for c in cases]
     assert starts == ["A", "B", "C", "D"]
     costs = [g.term for g in cases[0].spec.goals if g.mode == "cost"]
-    assert costs == ["metabolic_energy", "muscle_effort"]                # the base objective, unchanged
+    assert costs == ["metabolic_energy", "muscle_effort", "force_rate_energy"]   # the base objective, unchanged
     assert cases[0].spec.text != cases[1].spec.text and len({c.sha256 for c in cases}) == 4
 
 
