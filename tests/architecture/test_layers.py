@@ -2,6 +2,7 @@
 package import graph has no cycle. A new upward import fails here with a message naming it."""
 
 import ast
+import functools
 import re
 from pathlib import Path
 
@@ -45,12 +46,13 @@ def package_of(module: str) -> str:
     return parts[1] if len(parts) > 1 and not parts[1].startswith("__") else "base"   # iid_pin.__version__
 
 
-def import_edges() -> list:
+@functools.cache
+def import_edges() -> tuple:
     edges = []
     for path in sorted(PACKAGE.rglob("*.py")):
         source = module_name(path)
         edges += [(source, target) for target in imported_modules(path)]
-    return edges
+    return tuple(edges)
 
 
 def test_every_package_has_a_floor():
