@@ -16,14 +16,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from iid_pin.opensim.oracle import open_model
+
 
 def _records(request: dict) -> dict:
-    import opensim as osim
-
-    osim.Logger.removeFileSink()          # no opensim.log in the caller's folder
-    osim.Logger.setLevelString("error")
-    model = osim.Model(request["model"])
-    state = model.initSystem()
+    osim, model, state = open_model(request["model"])
     coords = [model.getCoordinateSet().get(name) for name in request["coordinates"]]
     forces = [osim.SmoothSphereHalfSpaceForce.safeDownCast(model.getComponent(p)) for p in request["forces"]]
     out = []

@@ -13,13 +13,18 @@ import json
 import sys
 
 
-def lengths(request: dict) -> dict:
+def open_model(path: str):
+    """(opensim module, model, initial state) of an .osim file, OpenSim's log kept quiet and out of the folder."""
     import opensim as osim
 
     osim.Logger.removeFileSink()          # no opensim.log in the caller's folder
     osim.Logger.setLevelString("error")
-    model = osim.Model(request["model"])
-    state = model.initSystem()
+    model = osim.Model(path)
+    return osim, model, model.initSystem()
+
+
+def lengths(request: dict) -> dict:
+    osim, model, state = open_model(request["model"])
     coords = [model.getCoordinateSet().get(name) for name in request["coordinates"]]
     muscles = {}
     for comp in model.getComponentsList():
