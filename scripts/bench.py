@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from iid_pin.studies.bench import run_benchmark
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 
 
 def main(argv=None) -> int:
@@ -16,12 +16,8 @@ def main(argv=None) -> int:
     parser.add_argument("--transcriptions", nargs="*", default=["trapezoidal", "hermite_simpson", "bspline"])
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
     args = parser.parse_args(argv)
-    try:
-        run_benchmark(args.problems or None, args.intervals, args.transcriptions, overrides=args.set)
-    except UserError as exc:
-        print(f"bench: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("bench",
+                            lambda: run_benchmark(args.problems or None, args.intervals, args.transcriptions, overrides=args.set))
 
 
 if __name__ == "__main__":

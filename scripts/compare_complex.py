@@ -19,7 +19,7 @@ until feasible, multi-start over them, and the p = q = 2 Complex continued into 
 import argparse
 import sys
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.complex_studies import run
 
 
@@ -40,12 +40,8 @@ def main(argv=None) -> int:
     flags = {"max-max": args.max_max_study, "rf": args.rf_study, "basin": args.basin_study,
              "global": args.global_study, "jump": args.jump}
     study = next((name for name in ("jump", "basin", "global", "max-max", "rf") if flags[name]), None)
-    try:
-        run(args.problems, args.intervals, args.budget, args.set, study, args.jump_budget, args.time_limit)
-    except UserError as exc:
-        print(f"compare_complex: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("compare_complex",
+                            lambda: run(args.problems, args.intervals, args.budget, args.set, study, args.jump_budget, args.time_limit))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from iid_pin.studies.bench import mesh_convergence
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 
 
 def main(argv=None) -> int:
@@ -18,12 +18,8 @@ def main(argv=None) -> int:
     parser.add_argument("--factors", nargs="*", type=int, default=[1, 2, 4])
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
     args = parser.parse_args(argv)
-    try:
-        mesh_convergence(args.problems or None, args.intervals, args.transcriptions, tuple(args.factors), args.set)
-    except UserError as exc:
-        print(f"mesh_convergence: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("mesh_convergence",
+                            lambda: mesh_convergence(args.problems or None, args.intervals, args.transcriptions, tuple(args.factors), args.set))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ last column is the joints' approximation (the knee's pin centre), the rest the p
 import argparse
 import sys
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.moco.moments import SQUAT_URDF, moment_table
 
 
@@ -22,12 +22,7 @@ def main(argv=None) -> int:
     parser.add_argument("--urdf", default=str(SQUAT_URDF), help="our model (default urdf/squat_to_stand.urdf; "
                         "urdf/squat_to_stand_knee.urdf: the knee translating as OpenSim's)")
     args = parser.parse_args(argv)
-    try:
-        moment_table(args.solution, args.every, args.urdf)
-    except UserError as exc:
-        print(f"moco_moments: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("moco_moments", lambda: moment_table(args.solution, args.every, args.urdf))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import argparse
 import sys
 from functools import partial
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.bench import per_iteration
 
 
@@ -18,12 +18,8 @@ def main(argv=None) -> int:
     parser.add_argument("-N", "--intervals", type=int, nargs="+", default=[50, 100, 200, 400])
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
     args = parser.parse_args(argv)
-    try:
-        per_iteration(args.problem, args.intervals, args.set, out=partial(print, flush=True))
-    except UserError as exc:
-        print(f"per_iteration: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("per_iteration",
+                            lambda: per_iteration(args.problem, args.intervals, args.set, out=partial(print, flush=True)))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ objective against Moco's 0.126110 and each fit's (unweighted) RMS errors. Needs 
 import argparse
 import sys
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.squat_fit_weights import weighted_fit
 
 
@@ -23,12 +23,7 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=float, default=0.3, help="rad")
     parser.add_argument("-o", "--out", default="results/squat_fit_weights")
     args = parser.parse_args(argv)
-    try:
-        weighted_fit(args.near, args.peak, args.width, args.out)
-    except UserError as exc:
-        print(f"squat_fit_weights: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("squat_fit_weights", lambda: weighted_fit(args.near, args.peak, args.width, args.out))
 
 
 if __name__ == "__main__":

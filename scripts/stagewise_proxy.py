@@ -11,7 +11,7 @@ import argparse
 import sys
 from functools import partial
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.stagewise_proxy import proxy_table
 
 
@@ -21,12 +21,8 @@ def main(argv=None) -> int:
     parser.add_argument("--solvers", nargs="+", default=["ipopt", "fatrop"])
     parser.add_argument("--separated", action="store_true")
     args = parser.parse_args(argv)
-    try:
-        proxy_table(args.intervals, args.solvers, args.separated, out=partial(print, flush=True))
-    except UserError as exc:
-        print(f"stagewise_proxy: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("stagewise_proxy",
+                            lambda: proxy_table(args.intervals, args.solvers, args.separated, out=partial(print, flush=True)))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ docs/mesh_convergence.md, Take-off posture)."""
 import argparse
 import sys
 
-from iid_pin.base.errors import UserError
+from iid_pin.base.errors import script_exit_code
 from iid_pin.studies.takeoff_posture import KNEES_DEG, posture_report
 
 
@@ -18,12 +18,7 @@ def main(argv=None) -> int:
     parser.add_argument("--last", type=int, default=8, help="points before take-off to split")
     parser.add_argument("--knees", type=float, nargs="*", default=list(KNEES_DEG), help="deg")
     args = parser.parse_args(argv)
-    try:
-        posture_report(args.result, args.last, args.knees)
-    except UserError as exc:
-        print(f"takeoff_posture: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return script_exit_code("takeoff_posture", lambda: posture_report(args.result, args.last, args.knees))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Errors that are the user's to fix: printed as one message, never as a traceback."""
 
+import sys
 
 class UserError(Exception):
     """Bad input (problem file, model, data file): the CLI prints it and exits with code 2.
@@ -19,3 +20,14 @@ class UserError(Exception):
         elif key:
             where = f"[{key}] "
         super().__init__(where + message)
+
+
+def script_exit_code(name: str, work) -> int:
+    """Run a script's ``work()``: exit code 0 when it ends, 2 with one line ``NAME: error: …`` on stderr when the
+    input was bad (a UserError)."""
+    try:
+        work()
+    except UserError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
