@@ -9,6 +9,8 @@ task sends only design values and a warm-start vector and returns an Evaluation.
 
 import contextlib
 import logging
+
+import dask
 import signal
 import threading
 import uuid
@@ -19,14 +21,23 @@ from iid_pin.base.errors import UserError
 from iid_pin.solve.inner import Evaluation, build_inner, evaluate
 
 POLL = 0.2   # s between checks of the stop request while waiting for workers
+# A task whose worker dies is run again this many times, then it fails with KilledWorker. Dask's default (3)
+# costs four worker restarts (and four times the memory) on a case that crashes or outgrows its memory limit
+# every time; one retry still covers a worker lost to something else (the machine, another process).
+WORKER_RETRIES = 1
 
 
 @contextlib.contextmanager
-def local_client(workers: int, processes: bool = True):
-    """A Dask client on a LocalCluster of ``workers`` single-threaded worker processes (``processes=False``:
-    worker threads in this process), closed on exit."""
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+def local_client(workers: int, processes: bool = True, memory_limit: float | None = None):
+    """A Dask client on a LocalCluster on 127.0.0.1 of ``workers`` single-threaded worker processes
+    (``processes=False``: worker threads in this process, in-process transport), closed on exit. ``memory_limit``: bytes per worker
+    process (None: Dask's share of the machine), past 95 % of which its nanny restarts it."""
+    with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_RETRIES}), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                         **({"host": "127.0.0.1"} if processes else {}), dashboard_address=":0",
+                         silence_logs=logging.ERROR,
+                         memory_limit="auto" if memory_limit is None else int(memory_limit)) as cluster, \
+            Client(cluster) as client:
         yield client
 
 

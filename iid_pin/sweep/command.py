@@ -2,11 +2,13 @@
 HDF5 per case in the output folder, then ``summary.csv``, ``summary.md`` and the comparison figures.
 
 Wire into the CLI with ``add_arguments(subparser)`` and ``run(args) -> exit code`` (0: every case converged,
-1: some did not or the sweep was interrupted, 2: bad input, nothing written)."""
+1: some did not or the sweep was interrupted, 2: bad input, nothing written). Faults (a case's time limit, a
+worker that dies or outgrows its memory, a lost scheduler): ``sweep/run.py``."""
 
 import argparse
 import contextlib
 import functools
+import math
 import signal
 import sys
 import threading
@@ -38,7 +40,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE",
                         help="override a key of the base problem in every case (repeatable)")
     parser.add_argument("--retry-failed", action="store_true",
-                        help="solve again the cases whose file exists but did not converge")
+                        help="also solve again the cases that ran and failed (not converged, error, worker died, "
+                             "timed out); without it a rerun solves only the cases never finished")
+    parser.add_argument("--case-time-limit", type=float, metavar="S",
+                        help="seconds per case (default: the study's [sweep] case_time_limit; 0: none): IPOPT stops "
+                             "at the limit, a case still running a little later is cut off; both are 'timed out'")
+    parser.add_argument("--memory-limit", type=float, metavar="GB",
+                        help="memory per LocalCluster worker process (default: the study's [sweep] memory_limit, "
+                             "else Dask's share of the machine); a worker past it is restarted")
     parser.add_argument("--no-figures", action="store_true", help="do not write the comparison figures")
     parser.add_argument("--reference-dir", metavar="DIR",
                         help="measured curves, one file per condition (<condition>.csv|.txt|.mot|.sto): each "
@@ -48,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 @contextlib.contextmanager
-def _client(args, workers: int):
+def _client(args, study, workers: int):
     """The Dask client the cases run on: the given scheduler's, or a LocalCluster we own (whose workers leave
     Ctrl-C to us), or one worker thread in this process (workers = 0)."""
     from iid_pin.solve.parallel import IgnoreInterrupt, local_client, remote_client
@@ -57,7 +66,8 @@ def _client(args, workers: int):
         with remote_client(args.scheduler, args.connect_timeout) as client:
             yield client
         return
-    with local_client(max(workers, 1), processes=workers > 0) as client:
+    limit = args.memory_limit if args.memory_limit is not None else study.memory_limit
+    with local_client(max(workers, 1), processes=workers > 0, memory_limit=limit * 1e9 if limit else None) as client:
         if workers > 0:
             client.register_plugin(IgnoreInterrupt(), name="iid_pin-ignore-interrupt")
         yield client
@@ -76,6 +86,10 @@ def run(args) -> int:
     if args.workers is not None and not 0 <= args.workers <= 256:
         raise UserError(f"must be 0 to 256, got {args.workers}", key="--workers")
     workers = study.workers if args.workers is None else args.workers
+    for option, value in (("--case-time-limit", args.case_time_limit), ("--memory-limit", args.memory_limit)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise UserError(f"must be a number >= 0, got {value:g}", key=option)
+    time_limit = study.case_time_limit if args.case_time_limit is None else (args.case_time_limit or None)
     cases = make_cases(study)
     references = {}
     if args.reference_dir is not None:
@@ -93,13 +107,13 @@ def run(args) -> int:
     if todo:
         previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
         try:
-            with _client(args, workers) as client:     # first: an unreachable scheduler leaves nothing behind
+            with _client(args, study, workers) as client:     # first: an unreachable scheduler leaves nothing behind
                 if args.scheduler or workers > 0:        # in this process the cases build here anyway
                     prebuild(chains)
                 out_dir.mkdir(parents=True, exist_ok=True)
                 failed_before = sum(not r.converged for r in records.values())
                 progress = Progress(len(cases), len(records), failed_before, out)
-                records |= execute(study, chains, client, out_dir, progress, stop)
+                records |= execute(study, chains, client, out_dir, progress, stop, time_limit)
         finally:
             signal.signal(signal.SIGINT, previous)
         interrupted = stop.is_set()

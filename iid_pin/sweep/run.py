@@ -5,23 +5,39 @@ with that case's solution as the starting guess (warm start), so up to one case 
 Workers only solve: they receive the case's spec (plain data) and the guess, build and solve the problem and
 send the Result back; the driver writes every file (atomically), so a worker that dies loses nothing but
 the case it was solving, which Dask runs again on another worker. A case whose file exists, was solved from
-the same effective problem text (SHA-256) and the same model file is skipped: an interrupted sweep resumes."""
+the same effective problem text (SHA-256) and the same model file is skipped: an interrupted sweep resumes.
 
+Faults (docs/problem_format.md, Sweeps): a case with a time limit is stopped at IPOPT's next iteration when the
+limit is reached (the soft cut: its last iterate is written, status "timed out after S s"); one that is still
+running a grace period later, hung outside IPOPT, is cancelled and its worker restarted (the hard cut: recorded
+"timed out", no file). A case whose worker died more often than the scheduler allows (Dask's KilledWorker:
+a crash, or the nanny's memory limit) is recorded "worker died". A case that ended without a file leaves a
+record (``sweep/failed.py``), so a rerun solves only the cases never finished, unless ``retry_failed``. A case
+lost with the scheduler is not recorded: the rerun solves it."""
+
+import collections
+import contextlib
+import threading
+import time
 import uuid
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from distributed import wait
+from distributed import KilledWorker, get_worker, wait
 
 from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import read_provenance, write_result
 from iid_pin.problem.build import Guess, build_problem
 from iid_pin.solve.driver import solve_problem
 from iid_pin.result import Result, file_sha256
+from iid_pin.sweep.failed import clear_failed, failed_path, read_failed, write_failed
 from iid_pin.sweep.study import chain_order, text_sha256
 
-POLL = 0.25     # s between looks at the running cases (progress, Ctrl-C)
+POLL = 0.25     # s between looks at the running cases (progress, Ctrl-C, time limits)
 START_NOTE = "sweep start: "     # the result's notes say where its solve started (cold or a case's solution)
+START_TOPIC = "iid_pin-case-start"     # a worker's event when it starts a case: the driver's clock of its limit
+RESTART_TIMEOUT = 60.0   # s to restart the worker of a case cut off
+NO_WORKERS_TIMEOUT = 120.0   # s without any worker after which the sweep stops (the rest: not run)
 
 
 @dataclass
@@ -36,9 +52,9 @@ class CaseOutcome:
 
 @dataclass
 class CaseRecord:
-    """One case's line in the summary. ``ran``: "solved" in this run, "skipped" (its file matched), "error"
-    (no file: the solve raised, its worker kept dying or its file could not be written) or "not run" (the
-    sweep was interrupted)."""
+    """One case's line in the summary. ``ran``: "solved" in this run, "skipped" (its file or failure record
+    matched), "error" (no file: the solve raised, its worker kept dying or its file could not be written),
+    "timed out" (cut off by the driver, no file) or "not run" (the sweep was interrupted or lost the case)."""
 
     name: str
     ran: str
@@ -50,11 +66,12 @@ class CaseRecord:
     start: str = ""          # "cold", or the case whose solution it started from
 
 
-def solve_case(spec, guess) -> CaseOutcome:
-    """A task: solve one case from ``guess`` (None: cold, with the coarse-mesh warm start). Any error becomes
-    the case's status, so one bad case does not stop the others."""
+def solve_case(spec, guess, stop=None) -> CaseOutcome:
+    """Solve one case from ``guess`` (None: cold, with the coarse-mesh warm start); ``stop`` (a
+    threading.Event) ends it at IPOPT's next iteration. Any error becomes the case's status, so one bad case
+    does not stop the others."""
     try:
-        result, prepared = solve_problem(spec, guess=guess, warm_start=guess is None)
+        result, prepared = solve_problem(spec, guess=guess, warm_start=guess is None, stop=stop)
     except Exception as exc:      # noqa: BLE001 - recorded as the case's status
         return CaseOutcome(None, None, error_status(exc))
     try:
@@ -62,6 +79,44 @@ def solve_case(spec, guess) -> CaseOutcome:
     except Exception:             # noqa: BLE001 - the next case of the condition starts cold instead
         following = None
     return CaseOutcome(result, following, result.status)
+
+
+def run_case(solve, spec, guess, time_limit, topic: str) -> CaseOutcome:
+    """A task: tell the driver the case started (``topic``), then ``solve(spec, guess, stop)`` with ``stop``
+    set after ``time_limit`` seconds (None: no limit); a case stopped so is "timed out"."""
+    _announce(topic)
+    stop = threading.Event()
+    timer = threading.Timer(time_limit, stop.set) if time_limit else None
+    if timer is not None:
+        timer.daemon = True
+        timer.start()
+    try:
+        outcome = solve(spec, guess, stop)
+    finally:
+        if timer is not None:
+            timer.cancel()
+    if stop.is_set() and not (outcome.result is not None and outcome.result.converged):
+        status = timed_out_status(time_limit)
+        result = None if outcome.result is None else replace(outcome.result, status=status, converged=False)
+        outcome = CaseOutcome(result, None, status)
+    return outcome
+
+
+def _announce(topic: str) -> None:
+    try:
+        worker = get_worker()
+    except ValueError:            # not on a Dask worker: no clock to start
+        return
+    worker.log_event(topic, {"key": worker.get_current_task(), "worker": worker.address})
+
+
+def timed_out_status(limit: float) -> str:
+    return f"timed out after {limit:g} s"
+
+
+def worker_died_status(exc: KilledWorker) -> str:
+    return (f"worker died ({exc.allowed_failures + 1} times while solving it: a crash, or the worker's memory "
+            "limit)")
 
 
 def error_status(exc: BaseException) -> str:
@@ -75,8 +130,16 @@ def case_path(out_dir: Path, case) -> Path:
 
 
 def existing(case, path: Path, retry_failed: bool = False) -> CaseRecord | None:
-    """The record of a case whose file is there and matches it (same effective problem text, same model file),
-    else None: it is to be solved. ``retry_failed``: a file that did not converge does not count."""
+    """The record of a case whose file (or failure record) is there and matches it (same effective problem
+    text, same model file), else None: it is to be solved. ``retry_failed``: a file that did not converge, or
+    a failure record, does not count."""
+    failed = read_failed(failed_path(path.parent, case.name))
+    if failed is not None and failed["problem_sha256"] == case.sha256 \
+            and failed["model_sha256"] == file_sha256(case.spec.urdf):
+        if retry_failed:
+            return None
+        return CaseRecord(case.name, "skipped", False, failed["status"], failed["iterations"], failed["wall_time"],
+                          "", failed["start"])
     if not path.is_file():
         return None
     try:
@@ -116,27 +179,104 @@ def prebuild(chains: dict) -> None:
         build_problem(case.spec)
 
 
-def _outcome(future) -> CaseOutcome:
+def _outcome(future) -> CaseOutcome | None:
+    """What came back; None when the case was lost (cancelled by someone else than us, e.g. the scheduler
+    went away): it stays unrecorded, to be solved by the next run."""
     if future.status == "finished":
         return future.result()
     if future.status == "cancelled":
-        return CaseOutcome(None, None, "Cancelled")
-    return CaseOutcome(None, None, error_status(future.exception()))
+        return None
+    exc = future.exception()
+    if isinstance(exc, KilledWorker):
+        return CaseOutcome(None, None, worker_died_status(exc))
+    return CaseOutcome(None, None, error_status(exc))
+
+
+def _failed(case, out_dir: Path, record: CaseRecord) -> CaseRecord:
+    """Leave the failure record of a case that has no file (if even that cannot be written, the case is
+    solved again by the next run)."""
+    with contextlib.suppress(Exception):
+        write_failed(failed_path(out_dir, case.name), case=case.name, problem_sha256=case.sha256,
+                     model_sha256=file_sha256(case.spec.urdf), ran=record.ran, status=record.status,
+                     iterations=record.iterations, wall_time=record.wall_time, start=record.start)
+    return record
 
 
 def _store(study, case, outcome: CaseOutcome, out_dir: Path, start: str) -> CaseRecord:
     """Write the case's file (marked not converged when it did not), or record the error (also the file's:
     the case then has no file and the sweep goes on)."""
     if outcome.result is None:
-        return CaseRecord(case.name, "error", False, outcome.status, 0, float("nan"), "", start)
+        record = CaseRecord(case.name, "error", False, outcome.status, 0, float("nan"), "", start)
+        return _failed(case, out_dir, record)
     try:
         r = replace(outcome.result, case=case.identity(study), notes=START_NOTE + start)
         path = write_result(case_path(out_dir, case), r)
     except Exception as exc:      # noqa: BLE001 - recorded as the case's status
         result = outcome.result
-        return CaseRecord(case.name, "error", False, error_status(exc), result.iterations, result.wall_time, "",
-                          start)
+        record = CaseRecord(case.name, "error", False, error_status(exc), result.iterations, result.wall_time, "",
+                            start)
+        return _failed(case, out_dir, record)
+    clear_failed(failed_path(out_dir, case.name))
     return CaseRecord(case.name, "solved", r.converged, r.status, r.iterations, r.wall_time, str(path), start)
+
+
+def hard_cut_after(limit: float) -> float:
+    """Seconds after its start at which a case still running is cut off: the limit, then a grace period for
+    IPOPT's current iteration and the writing of the last iterate (the soft cut)."""
+    return limit + 2.0 + 0.1 * limit
+
+
+def _has_nanny(client, worker: str) -> bool:
+    """Whether ``worker`` can be restarted (Dask would shut one without a nanny down for good)."""
+    try:
+        return bool(client.scheduler_info(n_workers=-1)["workers"].get(worker, {}).get("nanny"))
+    except Exception:             # noqa: BLE001 - not known: leave it alone
+        return False
+
+
+def _restart(client, worker: str) -> None:
+    """Restart the worker (its nanny starts a fresh process): the only way to end a case hung in C code."""
+    with contextlib.suppress(Exception):        # not waiting for the new process: the sweep goes on meanwhile
+        client.sync(client.scheduler.restart_workers, workers=[worker], timeout=RESTART_TIMEOUT,
+                    wait_for_workers=False, on_error="return", stimulus_id=f"iid_pin-cut-{uuid.uuid4().hex[:8]}")
+
+
+def _queued_on(client, worker: str, active: dict) -> list:
+    """Our other cases Dask has put on ``worker`` (behind the one running there)."""
+    try:
+        keys = set(client.processing().get(worker, ()))
+    except Exception:             # noqa: BLE001 - none known
+        return []
+    return [f for f in active if f.key in keys]
+
+
+class _Starts:
+    """When (driver clock) and where each case started, from the workers' events."""
+
+    def __init__(self, client):
+        self.client, self.topic = client, f"{START_TOPIC}-{uuid.uuid4().hex[:8]}"
+        self.seen = {}
+        try:
+            client.subscribe_topic(self.topic, self._on_start)
+        except Exception:         # noqa: BLE001 - no hard cut then; the soft one still holds
+            self.topic = None
+
+    def _on_start(self, event):
+        _, msg = event
+        self.seen[msg["key"]] = (time.monotonic(), msg["worker"])
+
+    def overdue(self, key, after: float, workers) -> str | None:
+        """The worker of case ``key`` if it has been running there longer than ``after`` seconds, else None.
+        A case whose worker is gone (not in ``workers``) waits for its retry, whose start restarts its clock."""
+        started = self.seen.get(key)
+        if started is None or started[1] not in workers:
+            return None
+        return started[1] if time.monotonic() - started[0] > after else None
+
+    def close(self):
+        if self.topic is not None:
+            with contextlib.suppress(Exception):
+                self.client.unsubscribe_topic(self.topic)
 
 
 def _running(client, active: dict) -> int:
@@ -149,23 +289,72 @@ def _running(client, active: dict) -> int:
         return 0
 
 
-def execute(study, chains: dict, client, out_dir: Path, progress, stop=None) -> dict:
+def _workers(client, last: dict) -> dict:
+    """{worker address: threads} now (``last`` when the scheduler does not answer)."""
+    try:
+        return dict(client.nthreads())
+    except Exception:             # noqa: BLE001 - keep the last count
+        return last
+
+
+def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
+            time_limit: float | None = None) -> dict:
     """Solve the chained cases on ``client``; write each case's file as it comes back. Returns the records by
-    case name. ``stop`` (a threading.Event) cancels the running cases and returns what is done."""
+    case name. ``stop`` (a threading.Event) cancels the running cases and returns what is done;
+    ``time_limit``: seconds per case (None: none), the soft cut on the worker, the hard cut here.
+
+    At most one case per worker thread is submitted at a time: Dask sends a task with nothing to wait for
+    straight to a worker, and every task queued on a worker that dies counts that death against its own
+    retries (an innocent case would end "worker died"); the clock of a case's limit starts on its worker."""
     queues = {condition: list(chain) for condition, chain in chains.items() if chain}
     guesses, active, records = {}, {}, {}
+    ready = collections.deque(queues)          # conditions whose next case may be submitted
+    starts = _Starts(client) if time_limit else None
+    workers, idle_since = _workers(client, {}), time.monotonic()
 
     def submit(condition):
-        if queues[condition]:
-            case = queues[condition].pop(0)
-            source, guess = guesses.get(condition, ("cold", None)) if study.warm_start else ("cold", None)
-            future = client.submit(solve_case, case.spec, guess, key=f"{case.name}-{uuid.uuid4().hex[:8]}",
-                                   pure=False)
-            active[future] = (condition, case, source)
+        case = queues[condition].pop(0)
+        source, guess = guesses.get(condition, ("cold", None)) if study.warm_start else ("cold", None)
+        try:
+            future = client.submit(run_case, solve_case, case.spec, guess, time_limit,
+                                   starts.topic if starts else START_TOPIC,
+                                   key=f"{case.name}-{uuid.uuid4().hex[:8]}", pure=False)
+        except Exception:         # noqa: BLE001 - the scheduler is gone: the case (and its chain) is not run
+            queues[condition].clear()
+            return
+        active[future] = (condition, case, source)
 
-    for condition in queues:
-        submit(condition)
-    while active:
+    def finished(condition, case, record):
+        records[case.name] = record
+        progress.finished(record)
+        if queues[condition]:
+            ready.append(condition)
+
+    def cut_off(future, worker):
+        condition, case, source = active.pop(future)
+        client.cancel([future])
+        for other in _queued_on(client, worker, active):    # a restart counts against their retries too
+            again, queued, _ = active.pop(other)
+            client.cancel([other])
+            queues[again].insert(0, queued)
+            ready.appendleft(again)
+        _restart(client, worker)
+        record = CaseRecord(case.name, "timed out", False, timed_out_status(time_limit), 0, float("nan"), "", source)
+        finished(condition, case, _failed(case, out_dir, record))
+
+    while active or ready:
+        if stop is not None and stop.is_set():
+            client.cancel(list(active))
+            break
+        workers = _workers(client, workers)
+        while ready and len(active) < sum(workers.values()):
+            submit(ready.popleft())
+        if not active:
+            if ready and time.monotonic() - idle_since > NO_WORKERS_TIMEOUT:
+                break                 # no worker for a long while: the rest is not run
+            time.sleep(POLL)
+            continue
+        idle_since = time.monotonic()
         try:
             wait(list(active), timeout=POLL, return_when="FIRST_COMPLETED")
         except TimeoutError:
@@ -176,11 +365,24 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None) -> 
         for future in [f for f in active if f.done()]:
             condition, case, source = active.pop(future)
             outcome = _outcome(future)
-            records[case.name] = _store(study, case, outcome, out_dir, source)
+            future.release()              # else a worker lost later would make Dask solve it again
+            if outcome is None:           # lost: the rest of its chain waits for the next run too
+                queues[condition].clear()
+                continue
             if outcome.guess is not None:
                 guesses[condition] = (case.name, outcome.guess)
-            progress.finished(records[case.name])
-            submit(condition)
+            finished(condition, case, _store(study, case, outcome, out_dir, source))
+        if starts is not None:
+            for future in list(active):
+                worker = starts.overdue(future.key, hard_cut_after(time_limit), workers)
+                if worker is None or future.done():
+                    continue
+                if _has_nanny(client, worker):
+                    cut_off(future, worker)
+                else:                 # a thread of this process or a worker without nanny: IPOPT's cut only
+                    starts.seen.pop(future.key, None)
         progress.tick(_running(client, active))
+    if starts is not None:
+        starts.close()
     progress.close()
     return records

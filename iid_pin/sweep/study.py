@@ -91,6 +91,8 @@ class Study:
     base_objective: dict
     workers: int
     warm_start: bool
+    case_time_limit: float | None = None     # s per case (None: none); see sweep/run.py, Faults
+    memory_limit: float | None = None        # GB per worker process of our LocalCluster (None: Dask's share)
 
     @property
     def kind(self) -> str:
@@ -245,6 +247,8 @@ def read_study(path, overrides=(), conditions=None, intervals: int | None = None
     sweep = root.table("sweep")
     workers = sweep.number("workers", 2, low=0, high=256, integer=True)
     warm_start = sweep.boolean("warm_start", True)
+    time_limit = sweep.number("case_time_limit", 0, low=0)
+    memory_limit = sweep.number("memory_limit", 0, low=0)
     sets = sweep.string_list("set")
     names = sweep.string_list("conditions")
     sweep.finish()
@@ -269,7 +273,7 @@ def read_study(path, overrides=(), conditions=None, intervals: int | None = None
         kind.check_base(problem, path)
     index, base = (None, {}) if isinstance(criteria[0], BaseCriterion) else _base_objective(problem, wanted, path)
     return Study(path, name, description, problem, chosen, criteria, [*sets, *overrides], index, base,
-                 workers, warm_start)
+                 workers, warm_start, time_limit or None, memory_limit or None)
 
 
 def make_cases(study: Study) -> list:
