@@ -249,3 +249,20 @@ def test_a_real_sweep_killed_mid_run_resumes_the_missing_cases(tmp_path):
     assert first[0].stat().st_mtime_ns == kept
     assert sorted(p.name for p in out.glob("*_base.h5")) == ["A_base.h5", "B_base.h5", "C_base.h5"]
     assert all(r["converged"] == "1" for r in rows(out).values())
+
+
+# ---------------------------------------------------------------- the options
+def test_the_limits_are_read_from_the_study_and_checked(tmp_path):
+    from iid_pin.sweep.study import read_study
+
+    study = write_study(tmp_path, ["OK1"])
+    study.write_text(study.read_text().replace("workers = 2\n", "workers = 2\ncase_time_limit = 90.0\n"
+                                                                "memory_limit = 1.5\n"))
+    read = read_study(study)
+    assert read.case_time_limit == 90.0 and read.memory_limit == 1.5
+    study.write_text(study.read_text().replace("case_time_limit = 90.0", "case_time_limit = -1.0"))
+    code, _, errors = run_cli(study, "-o", tmp_path / "out")
+    assert code == 2 and "[sweep.case_time_limit] must be >= 0" in errors and not (tmp_path / "out").exists()
+    code, _, errors = run_cli(write_study(tmp_path, ["OK1"]), "-o", tmp_path / "out", "--case-time-limit", "-2")
+    assert code == 2 and "[--case-time-limit] must be a number >= 0" in errors
+    assert not (tmp_path / "out").exists()
