@@ -200,25 +200,43 @@ def _cluster(address: str, port: int) -> list:
     return [scheduler, worker]
 
 
-def test_a_scheduler_restarted_between_runs_serves_the_second(tmp_path, monkeypatch):
+def _stop_when(path: Path, process: subprocess.Popen, done: threading.Event) -> None:
+    deadline = time.monotonic() + 120
+    while not path.exists() and not done.is_set() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    _stop(process)
+
+
+def test_a_scheduler_lost_mid_run_and_restarted_serves_the_resume(tmp_path, monkeypatch):
+    """The scheduler is killed while the second case runs (the sweep ends: 1 solved, 2 not run, exit 1, no
+    traceback); a new scheduler at the same address, with a new worker, serves the rerun, which solves the 2."""
     fake_on_workers(monkeypatch)
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    study = write_study(tmp_path, ["OK1", "OK2"])
+    study = write_study(tmp_path, ["OK1", "HANG", "OK2"])
     out = tmp_path / "out"
-    processes = _cluster(address, port)
-    try:
-        code, printed, errors = run_cli(study, "-o", out, "--scheduler", address, "--connect-timeout", "30",
-                                        "--conditions", "OK1", "--no-figures")
-        assert code == 0 and "1 to solve on the Dask scheduler" in printed, errors
+    processes, done = _cluster(address, port), threading.Event()
+    killer = threading.Thread(target=_stop_when, args=(out / "OK1_base.h5", processes[0], done))
+    killer.start()
+    try:        # the connect timeout is also how long the client waits for a lost scheduler to come back
+        code, printed, errors = run_cli(study, "-o", out, "--scheduler", address, "--connect-timeout", "10",
+                                        "--no-figures")
+        done.set()
+        killer.join()
+        assert code == 1 and "Traceback" not in printed + errors, errors
+        assert {n: r["ran"] for n, r in rows(out).items()} == {"OK1_base": "solved", "HANG_base": "not run",
+                                                               "OK2_base": "not run"}
+        assert "not run: 2 case(s)" in printed and not list(out.glob("*.failed.json"))
         for process in processes:
             _stop(process)
         processes = _cluster(address, port)
+        fake_on_workers(monkeypatch, healthy_case)
         code, printed, errors = run_cli(study, "-o", out, "--scheduler", address, "--connect-timeout", "30",
                                         "--no-figures")
-        assert code == 0 and "1 already in" in printed and "1 to solve" in printed, errors
-        assert read_result(out / "OK2_base.h5").converged
+        assert code == 0 and "1 already in" in printed and "2 to solve on the Dask scheduler" in printed, errors
+        assert read_result(out / "HANG_base.h5").converged and read_result(out / "OK2_base.h5").converged
     finally:
+        done.set()
         for process in processes:
             _stop(process)
 

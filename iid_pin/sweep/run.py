@@ -20,6 +20,7 @@ import contextlib
 import threading
 import time
 import uuid
+from concurrent.futures import CancelledError
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -319,8 +320,8 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
             future = client.submit(run_case, solve_case, case.spec, guess, time_limit,
                                    starts.topic if starts else START_TOPIC,
                                    key=f"{case.name}-{uuid.uuid4().hex[:8]}", pure=False)
-        except Exception:         # noqa: BLE001 - the scheduler is gone: the case (and its chain) is not run
-            queues[condition].clear()
+        except Exception:         # noqa: BLE001 - the scheduler is gone: the rest waits for the next run
+            ready.clear()
             return
         active[future] = (condition, case, source)
 
@@ -357,7 +358,7 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
         idle_since = time.monotonic()
         try:
             wait(list(active), timeout=POLL, return_when="FIRST_COMPLETED")
-        except TimeoutError:
+        except (TimeoutError, CancelledError):     # cancelled: lost with the scheduler, read below
             pass
         if stop is not None and stop.is_set():
             client.cancel(list(active))
@@ -366,8 +367,8 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
             condition, case, source = active.pop(future)
             outcome = _outcome(future)
             future.release()              # else a worker lost later would make Dask solve it again
-            if outcome is None:           # lost: the rest of its chain waits for the next run too
-                queues[condition].clear()
+            if outcome is None:           # lost (the scheduler went away): the rest waits for the next run
+                ready.clear()
                 continue
             if outcome.guess is not None:
                 guesses[condition] = (case.name, outcome.guess)
