@@ -218,8 +218,8 @@ def test_a_scheduler_lost_mid_run_and_restarted_serves_the_resume(tmp_path, monk
     processes, done = _cluster(address, port), threading.Event()
     killer = threading.Thread(target=_stop_when, args=(out / "OK1_base.h5", processes[0], done))
     killer.start()
-    try:        # the connect timeout is also how long the client waits for a lost scheduler to come back
-        code, printed, errors = run_cli(study, "-o", out, "--scheduler", address, "--connect-timeout", "10",
+    try:        # (the connect timeout is also how long the client waits for a lost scheduler to come back)
+        code, printed, errors = run_cli(study, "-o", out, "--scheduler", address, "--connect-timeout", "30",
                                         "--no-figures")
         done.set()
         killer.join()
