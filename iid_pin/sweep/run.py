@@ -12,8 +12,9 @@ limit is reached (the soft cut: its last iterate is written, status "timed out a
 running a grace period later, hung outside IPOPT, is cancelled and its worker restarted (the hard cut: recorded
 "timed out", no file). A case whose worker died more often than the scheduler allows (Dask's KilledWorker:
 a crash, or the nanny's memory limit) is recorded "worker died". A case that ended without a file leaves a
-record (``sweep/failed.py``), so a rerun solves only the cases never finished, unless ``retry_failed``. A case
-lost with the scheduler is not recorded: the rerun solves it."""
+record (``sweep/failed.py``), so a rerun solves only the cases never finished, unless ``retry_failed``. A
+scheduler lost mid-run ends the run: the cases lost with it and those not started are not recorded, so the
+rerun solves them."""
 
 import collections
 import contextlib
