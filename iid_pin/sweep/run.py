@@ -25,7 +25,7 @@ from concurrent.futures import CancelledError
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from distributed import KilledWorker, get_worker, wait
+from distributed import KilledWorker, wait
 
 from iid_pin.base.errors import UserError
 from iid_pin.io.hdf5 import read_provenance, write_result
@@ -33,12 +33,12 @@ from iid_pin.problem.build import Guess, build_problem
 from iid_pin.solve.driver import solve_problem
 from iid_pin.result import Result, file_sha256
 from iid_pin.sweep.failed import clear_failed, failed_path, read_failed, write_failed
+from iid_pin.sweep.faults import (START_TOPIC, CaseStarts, announce_start, hard_cut_after, has_nanny, queued_on,
+                                  restart_worker, timed_out_status, worker_died_status, worker_threads)
 from iid_pin.sweep.study import chain_order, text_sha256
 
 POLL = 0.25     # s between looks at the running cases (progress, Ctrl-C, time limits)
 START_NOTE = "sweep start: "     # the result's notes say where its solve started (cold or a case's solution)
-START_TOPIC = "iid_pin-case-start"     # a worker's event when it starts a case: the driver's clock of its limit
-RESTART_TIMEOUT = 60.0   # s to restart the worker of a case cut off
 NO_WORKERS_TIMEOUT = 120.0   # s without any worker after which the sweep stops (the rest: not run)
 
 
@@ -86,7 +86,7 @@ def solve_case(spec, guess, stop=None) -> CaseOutcome:
 def run_case(solve, spec, guess, time_limit, topic: str) -> CaseOutcome:
     """A task: tell the driver the case started (``topic``), then ``solve(spec, guess, stop)`` with ``stop``
     set after ``time_limit`` seconds (None: no limit); a case stopped so is "timed out"."""
-    _announce(topic)
+    announce_start(topic)
     stop = threading.Event()
     timer = threading.Timer(time_limit, stop.set) if time_limit else None
     if timer is not None:
@@ -102,23 +102,6 @@ def run_case(solve, spec, guess, time_limit, topic: str) -> CaseOutcome:
         result = None if outcome.result is None else replace(outcome.result, status=status, converged=False)
         outcome = CaseOutcome(result, None, status)
     return outcome
-
-
-def _announce(topic: str) -> None:
-    try:
-        worker = get_worker()
-    except ValueError:            # not on a Dask worker: no clock to start
-        return
-    worker.log_event(topic, {"key": worker.get_current_task(), "worker": worker.address})
-
-
-def timed_out_status(limit: float) -> str:
-    return f"timed out after {limit:g} s"
-
-
-def worker_died_status(exc: KilledWorker) -> str:
-    return (f"worker died ({exc.allowed_failures + 1} times while solving it: a crash, or the worker's memory "
-            "limit)")
 
 
 def error_status(exc: BaseException) -> str:
@@ -222,65 +205,6 @@ def _store(study, case, outcome: CaseOutcome, out_dir: Path, start: str) -> Case
     return CaseRecord(case.name, "solved", r.converged, r.status, r.iterations, r.wall_time, str(path), start)
 
 
-def hard_cut_after(limit: float) -> float:
-    """Seconds after its start at which a case still running is cut off: the limit, then a grace period for
-    IPOPT's current iteration and the writing of the last iterate (the soft cut)."""
-    return limit + 2.0 + 0.1 * limit
-
-
-def _has_nanny(client, worker: str) -> bool:
-    """Whether ``worker`` can be restarted (Dask would shut one without a nanny down for good)."""
-    try:
-        return bool(client.scheduler_info(n_workers=-1)["workers"].get(worker, {}).get("nanny"))
-    except Exception:             # noqa: BLE001 - not known: leave it alone
-        return False
-
-
-def _restart(client, worker: str) -> None:
-    """Restart the worker (its nanny starts a fresh process): the only way to end a case hung in C code."""
-    with contextlib.suppress(Exception):        # not waiting for the new process: the sweep goes on meanwhile
-        client.sync(client.scheduler.restart_workers, workers=[worker], timeout=RESTART_TIMEOUT,
-                    wait_for_workers=False, on_error="return", stimulus_id=f"iid_pin-cut-{uuid.uuid4().hex[:8]}")
-
-
-def _queued_on(client, worker: str, active: dict) -> list:
-    """Our other cases Dask has put on ``worker`` (behind the one running there)."""
-    try:
-        keys = set(client.processing().get(worker, ()))
-    except Exception:             # noqa: BLE001 - none known
-        return []
-    return [f for f in active if f.key in keys]
-
-
-class _Starts:
-    """When (driver clock) and where each case started, from the workers' events."""
-
-    def __init__(self, client):
-        self.client, self.topic = client, f"{START_TOPIC}-{uuid.uuid4().hex[:8]}"
-        self.seen = {}
-        try:
-            client.subscribe_topic(self.topic, self._on_start)
-        except Exception:         # noqa: BLE001 - no hard cut then; the soft one still holds
-            self.topic = None
-
-    def _on_start(self, event):
-        _, msg = event
-        self.seen[msg["key"]] = (time.monotonic(), msg["worker"])
-
-    def overdue(self, key, after: float, workers) -> str | None:
-        """The worker of case ``key`` if it has been running there longer than ``after`` seconds, else None.
-        A case whose worker is gone (not in ``workers``) waits for its retry, whose start restarts its clock."""
-        started = self.seen.get(key)
-        if started is None or started[1] not in workers:
-            return None
-        return started[1] if time.monotonic() - started[0] > after else None
-
-    def close(self):
-        if self.topic is not None:
-            with contextlib.suppress(Exception):
-                self.client.unsubscribe_topic(self.topic)
-
-
 def _running(client, active: dict) -> int:
     """Our cases on the workers (those assigned to a worker, at most one per worker thread)."""
     keys = {f.key for f in active}
@@ -289,14 +213,6 @@ def _running(client, active: dict) -> int:
         return min(assigned, sum(client.nthreads().values()))
     except Exception:             # noqa: BLE001 - a count for the progress line only
         return 0
-
-
-def _workers(client, last: dict) -> dict:
-    """{worker address: threads} now (``last`` when the scheduler does not answer)."""
-    try:
-        return dict(client.nthreads())
-    except Exception:             # noqa: BLE001 - keep the last count
-        return last
 
 
 def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
@@ -311,8 +227,8 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
     queues = {condition: list(chain) for condition, chain in chains.items() if chain}
     guesses, active, records = {}, {}, {}
     ready = collections.deque(queues)          # conditions whose next case may be submitted
-    starts = _Starts(client) if time_limit else None
-    workers, idle_since = _workers(client, {}), time.monotonic()
+    starts = CaseStarts(client) if time_limit else None
+    workers, idle_since = worker_threads(client, {}), time.monotonic()
 
     def submit(condition):
         case = queues[condition].pop(0)
@@ -335,12 +251,12 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
     def cut_off(future, worker):
         condition, case, source = active.pop(future)
         client.cancel([future])
-        for other in _queued_on(client, worker, active):    # a restart counts against their retries too
+        for other in queued_on(client, worker, active):    # a restart counts against their retries too
             again, queued, _ = active.pop(other)
             client.cancel([other])
             queues[again].insert(0, queued)
             ready.appendleft(again)
-        _restart(client, worker)
+        restart_worker(client, worker)
         record = CaseRecord(case.name, "timed out", False, timed_out_status(time_limit), 0, float("nan"), "", source)
         finished(condition, case, _failed(case, out_dir, record))
 
@@ -348,7 +264,7 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
         if stop is not None and stop.is_set():
             client.cancel(list(active))
             break
-        workers = _workers(client, workers)
+        workers = worker_threads(client, workers)
         while ready and len(active) < sum(workers.values()):
             submit(ready.popleft())
         if not active:
@@ -379,7 +295,7 @@ def execute(study, chains: dict, client, out_dir: Path, progress, stop=None,
                 worker = starts.overdue(future.key, hard_cut_after(time_limit), workers)
                 if worker is None or future.done():
                     continue
-                if _has_nanny(client, worker):
+                if has_nanny(client, worker):
                     cut_off(future, worker)
                 else:                 # a thread of this process or a worker without nanny: IPOPT's cut only
                     starts.seen.pop(future.key, None)
