@@ -42,9 +42,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pelvis-tilt", type=float, default=fit.pelvis_tilt_deg, help="deg forward of upright")
     ap.add_argument("--hip-distance", type=float, default=None,
                     help="m from the bottom bracket to the hip along the seat tube (instead of --knee-flexion-bdc)")
+    ap.add_argument("--sole-thickness", type=float, default=fit.sole_thickness, help="m, shoe sole under the foot")
+    ap.add_argument("--cleat-stack", type=float, default=fit.cleat_stack,
+                    help="m, from the shoe sole's underside to the pedal spindle axis")
+    ap.add_argument("--cleat-setback", type=float, default=fit.cleat_setback,
+                    help="m, spindle behind the ball of the foot (metatarsal heads)")
+    ap.add_argument("--pedal-mass", type=float, default=fit.pedal_mass, help="kg per pedal")
+    ap.add_argument("--pedal-inertia", type=float, nargs=3, default=fit.pedal_inertia,
+                    help="kg m^2 per pedal about its centre of mass (x, y = spindle, z)")
     args = ap.parse_args(argv)
     fit = BikeFit(args.crank_length, args.seat_tube_angle, args.knee_flexion_bdc, args.pedal_angle_bdc,
-                  args.pelvis_tilt, args.hip_distance)
+                  args.pelvis_tilt, args.hip_distance, args.sole_thickness, args.cleat_stack, args.cleat_setback,
+                  args.pedal_mass, tuple(args.pedal_inertia))
     try:
         for path in build_models(args.sources, args.out_dir, args.height, args.mass, fit, args.rider_height,
                                  args.rider_mass):

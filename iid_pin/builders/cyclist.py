@@ -67,6 +67,15 @@ class BikeFit:
     pedal_angle_bdc_deg: float = 20.0       # foot angle (toe down) assumed at BDC when setting the saddle height
     pelvis_tilt_deg: float = 25.0           # forward (anterior) tilt from upright standing
     hip_distance: float | None = None       # m, bottom bracket to hip centre along the seat tube (None: from the knee)
+    sole_thickness: float = 0.0             # m, shoe sole between the foot's plantar surface and the cleat
+    cleat_stack: float = 0.0                # m, shoe sole's underside to the pedal spindle axis (cleat + pedal)
+    cleat_setback: float = 0.0              # m, spindle axis behind the metatarsal heads (along the sole)
+    pedal_mass: float = 0.0                 # kg per pedal, centre of mass on the spindle axis
+    pedal_inertia: tuple = (0.0, 0.0, 0.0)  # kg m², per pedal about its centre of mass (x, y = spindle, z)
+
+    def spindle_offset(self) -> np.ndarray:
+        """The spindle axis relative to the bare sole below the metatarsal heads, foot frame (x forward, z up)."""
+        return np.array([-self.cleat_setback, 0.0, -(self.sole_thickness + self.cleat_stack)])
 
     def check(self) -> None:
         for key, value, low, high in (("crank_length", self.crank_length, 0.1, 0.25),
@@ -78,6 +87,14 @@ class BikeFit:
                 raise UserError(f"must lie in [{low}, {high}], got {value}", key=key)
         if self.hip_distance is not None and not 0.4 <= self.hip_distance <= 1.2:
             raise UserError(f"must lie in [0.4, 1.2] m, got {self.hip_distance}", key="hip_distance")
+        for key, value, low, high in (("sole_thickness", self.sole_thickness, 0.0, 0.05),
+                                      ("cleat_stack", self.cleat_stack, 0.0, 0.05),
+                                      ("cleat_setback", self.cleat_setback, -0.05, 0.1),
+                                      ("pedal_mass", self.pedal_mass, 0.0, 1.0)):
+            if not low <= value <= high:
+                raise UserError(f"must lie in [{low}, {high}], got {value}", key=key)
+        if len(self.pedal_inertia) != 3 or min(self.pedal_inertia) < 0.0:
+            raise UserError(f"must be 3 principal moments >= 0, got {self.pedal_inertia}", key="pedal_inertia")
 
 
 def _leg_links(gait, off: dict, side: str, floor_y: float) -> tuple[list, dict, np.ndarray]:
@@ -182,6 +199,19 @@ def rider_spec(gait_path: str | Path) -> ModelSpec:
     return ModelSpec("cyclist", tuple(links), tuple(joints), tuple(muscles), None, None, notes)
 
 
+def shod(spec: ModelSpec, fit: BikeFit) -> ModelSpec:
+    """The rider with each cleat frame moved from the bare sole below the metatarsal heads to the pedal
+    spindle axis of ``fit`` (sole thickness and cleat stack below, setback behind); not scaled with the rider."""
+    offset = fit.spindle_offset()
+    if not offset.any():
+        return spec
+    note = (f"pedal spindle axis {fit.sole_thickness * 1e3:g} mm sole + {fit.cleat_stack * 1e3:g} mm cleat stack "
+            f"below the sole, {fit.cleat_setback * 1e3:g} mm behind the ball of the foot")
+    joints = tuple(replace(j, origin=j.origin + offset, note=note) if j.name in ("cleat_r_joint", "cleat_l_joint")
+                   else j for j in spec.joints)
+    return replace(spec, joints=joints)
+
+
 def _joint(spec: ModelSpec, name: str) -> TreeJoint:
     return next(j for j in spec.joints if j.name == name)
 
@@ -242,8 +272,13 @@ def bike_joints(spec: ModelSpec, fit: BikeFit, hip: np.ndarray) -> tuple[list, l
     pelvis_origin = np.array([hip[0] - rotated[0], 0.0, hip[1] - rotated[2]])
     r = fit.crank_length
     half_width = {s: float((rot_y(tilt) @ _joint(spec, f"hip_flexion_{s}").origin)[1]) for s in SIDES}
-    links = [TreeLink("crank_arms", note="massless crank, both arms"),
-             TreeLink("pedal_body_r", note="massless pedal"), TreeLink("pedal_body_l", note="massless pedal")]
+    links = [TreeLink("crank_arms", note="massless crank, both arms")]
+    for s in SIDES:
+        if fit.pedal_mass > 0.0:
+            links.append(TreeLink(f"pedal_body_{s}", fit.pedal_mass, np.zeros(3), np.diag(fit.pedal_inertia),
+                                  f"pedal body, {fit.pedal_mass:g} kg, centre of mass on the spindle axis"))
+        else:
+            links.append(TreeLink(f"pedal_body_{s}", note="massless pedal"))
     joints = [
         TreeJoint("saddle", "fixed", "world", "pelvis", pelvis_origin, rpy=np.array([0.0, tilt, 0.0]),
               note=f"pelvis on the saddle, tilted {fit.pelvis_tilt_deg:g} deg forward; hip centres "
@@ -267,6 +302,7 @@ def build_cyclist_urdf(gait_path: str | Path, fit: BikeFit | None = None, height
     factors = scale_factors(reference.reference_height, reference.reference_mass, height, mass)
     rider = scale_spec(replace(rider_spec(gait_path), reference_height=reference.reference_height,
                                reference_mass=reference.reference_mass), factors)
+    rider = shod(rider, fit)
     hip, distance = place_rider(rider, fit)
     knee = knee_angle_at(rider, hip, np.array([0.0, -fit.crank_length]), math.radians(fit.pedal_angle_bdc_deg))
     links, joints = bike_joints(rider, fit, hip)
@@ -276,7 +312,9 @@ def build_cyclist_urdf(gait_path: str | Path, fit: BikeFit | None = None, height
         f"fit: crank {fit.crank_length:g} m, seat tube {fit.seat_tube_angle_deg:g} deg, hip {distance:.4f} m from "
         f"the bottom bracket along it (knee {-math.degrees(knee):.4g} deg flexed at BDC with the pedal "
         f"{fit.pedal_angle_bdc_deg:g} deg toe down), pelvis tilted {fit.pelvis_tilt_deg:g} deg forward",
-    )
+    ) + ((f"shoe and pedal: sole {fit.sole_thickness * 1e3:g} mm, cleat stack {fit.cleat_stack * 1e3:g} mm, "
+          f"setback {fit.cleat_setback * 1e3:g} mm, pedal {fit.pedal_mass:g} kg",)
+         if fit.spindle_offset().any() or fit.pedal_mass > 0.0 else ())
     spec = replace(rider, links=rider.links + tuple(links), joints=(joints[0],) + rider.joints + tuple(joints[1:]),
                    reference_height=None, reference_mass=None, notes=notes)
     header = (f"Generated by scripts/build_models.py from {SOURCE_GAIT} (iid_pin/builders/cyclist.py): "

@@ -34,6 +34,8 @@ CASES = (
     Case("svja", "jump", "problems/svja.toml"),
     Case("pedaling 90 rpm 250 W", "pedaling", "problems/pedaling.toml",
          ("parameters.cadence.value=90.0", "parameters.power.value=250.0")),
+    Case("pedaling 60 rpm 150 W", "pedaling", "problems/pedaling.toml",
+         ("parameters.cadence.value=60.0", "parameters.power.value=150.0")),
     Case("pedaling LP (bundled)", "pedaling", "problems/pedaling.toml"),
     Case("crank rotation A", "crank", "problems/crank_rotation.toml", ("constraint.crank_rotation.start=A",)),
 )
