@@ -3,7 +3,8 @@
 <robot name="cyclist">
   <!-- pelvis and torso welded to the world (the pelvis on the saddle) -->
   <!-- rider 1.766 m, 69.8 kg (scaled from the 2D_gait reference 1.7059 m, 62.0000 kg); built at this size: do not scale at load time (the bike would scale) -->
-  <!-- fit: crank 0.17 m, seat tube 73 deg, hip 0.7755 m from the bottom bracket along it (knee 30 deg flexed at BDC with the pedal 20 deg toe down), pelvis tilted 25 deg forward -->
+  <!-- fit: crank 0.17 m, seat tube 73 deg, hip 0.7980 m from the bottom bracket along it (knee 30 deg flexed at BDC with the pedal 20 deg toe down), pelvis tilted 25 deg forward -->
+  <!-- shoe and pedal: sole 10 mm, cleat stack 15.8 mm, setback 0 mm, pedal 0.124 kg -->
   <link name="world"/>
   <link name="pelvis">
     <!-- 2D_gait pelvis -->
@@ -72,13 +73,27 @@
   </link>
   <link name="cleat_l"/>  <!-- sole below the 2D_gait mtp joint centre (ball of the foot) -->
   <link name="crank_arms"/>  <!-- massless crank, both arms -->
-  <link name="pedal_body_r"/>  <!-- massless pedal -->
-  <link name="pedal_body_l"/>  <!-- massless pedal -->
+  <link name="pedal_body_r">
+    <!-- pedal body, 0.124 kg, centre of mass on the spindle axis -->
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="0.124"/>
+      <inertia ixx="8.78e-05" ixy="0" ixz="0" iyy="5.48e-05" iyz="0" izz="0.0001343"/>
+    </inertial>
+  </link>
+  <link name="pedal_body_l">
+    <!-- pedal body, 0.124 kg, centre of mass on the spindle axis -->
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="0.124"/>
+      <inertia ixx="8.78e-05" ixy="0" ixz="0" iyy="5.48e-05" iyz="0" izz="0.0001343"/>
+    </inertial>
+  </link>
   <joint name="saddle" type="fixed">
-    <!-- pelvis on the saddle, tilted 25 deg forward; hip centres 0.2267 m behind and 0.7416 m above the bottom bracket -->
+    <!-- pelvis on the saddle, tilted 25 deg forward; hip centres 0.2333 m behind and 0.7631 m above the bottom bracket -->
     <parent link="world"/>
     <child link="pelvis"/>
-    <origin xyz="-0.1347543407 0 0.7716610722" rpy="0 0.436332313 0"/>
+    <origin xyz="-0.1413247692 0 0.7931519755" rpy="0 0.436332313 0"/>
   </joint>
   <joint name="lumbar" type="fixed">
     <!-- 2D_gait lumbar, welded at 0 (the trunk is held still on the handlebar) -->
@@ -111,10 +126,10 @@
     <limit lower="-0.6981317008" upper="0.5235987756" effort="0" velocity="0"/>
   </joint>
   <joint name="cleat_r_joint" type="fixed">
-    <!-- sole below the ball of the foot: on the pedal spindle -->
+    <!-- pedal spindle axis 10 mm sole + 15.8 mm cleat stack below the sole, 0 mm behind the ball of the foot -->
     <parent link="foot_r"/>
     <child link="cleat_r"/>
-    <origin xyz="0.1230226224 0 -0.07142257474" rpy="0 0 0"/>
+    <origin xyz="0.1230226224 0 -0.09722257474" rpy="0 0 0"/>
   </joint>
   <joint name="hip_flexion_l" type="revolute">
     <!-- 2D_gait hip_l -->
@@ -141,10 +156,10 @@
     <limit lower="-0.6981317008" upper="0.5235987756" effort="0" velocity="0"/>
   </joint>
   <joint name="cleat_l_joint" type="fixed">
-    <!-- sole below the ball of the foot: on the pedal spindle -->
+    <!-- pedal spindle axis 10 mm sole + 15.8 mm cleat stack below the sole, 0 mm behind the ball of the foot -->
     <parent link="foot_l"/>
     <child link="cleat_l"/>
-    <origin xyz="0.1230226224 0 -0.07142257474" rpy="0 0 0"/>
+    <origin xyz="0.1230226224 0 -0.09722257474" rpy="0 0 0"/>
   </joint>
   <joint name="crank" type="revolute">
     <!-- bottom bracket; 0 = right arm up (right TDC), > 0 = pedal forward and down -->

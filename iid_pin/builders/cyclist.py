@@ -11,13 +11,22 @@ moves in its own sagittal plane and every muscle point is OpenSim's. Scaled geom
 (iid_pin.model.anthropometry) from the 2D_gait reference size of the jumpers (1.706 m, 62 kg) to the seed's
 rider, 1.766 m and 69.8 kg.
 
-Bike (environment bodies, massless: no source gives their inertia, and at a constant cadence the crank's own
-inertia does no work): the ``crank`` joint turns the link ``crank_arms`` about +y at the bottom bracket, the world origin; its angle is 0 with
+Shoe and pedal (``BikeFit``): the spindle axis lies ``sole_thickness`` + ``cleat_stack`` below the bare sole
+under the ball of the foot and ``cleat_setback`` behind it, fixed sizes (a shoe does not scale with the rider):
+10 mm of sole (an estimate for a road cycling shoe's carbon sole and insole; the brief's range is 1-2 cm) and
+15.8 mm from the shoe's underside to the spindle axis (Shimano Ultegra PD-R8000 pedal + SPD-SL cleat, the
+stack heights tabulated by BikeRadar, "Which clipless road bike pedals have the lowest stack height?"), no
+setback (the ball of the foot over the spindle, the usual cleat position). Each pedal body weighs 0.124 kg (half
+the 248 g a pair Shimano claims for the PD-R8000: quoted from memory, an estimate to within ~10 %) with its
+centre of mass on the spindle axis and the inertia of a 70 × 90 × 20 mm box (``PEDAL_INERTIA``, an estimate).
+
+Bike (environment bodies; the crank massless: no source gives its inertia, and at a constant cadence the
+crank's own inertia does no work): the ``crank`` joint turns the link ``crank_arms`` about +y at the bottom bracket, the world origin; its angle is 0 with
 the right arm up (top dead centre of the right leg) and grows as the pedal goes forward and down; the arms
 are ``crank_length`` long and half a turn apart. The joints ``pedal_r`` and ``pedal_l`` turn the links
 ``pedal_body_r`` and ``pedal_body_l`` (origin on the spindle axis) about +y, relative to the crank; a pedal's angle to the horizontal (toe down > 0) is crank + pedal joint angle. Each
-foot's ``cleat_s`` frame is on the sole below the ball of the foot (the 2D_gait metatarsophalangeal joint
-centre, projected on the sole): the usual cleat position over the spindle.
+foot's ``cleat_s`` frame is on the pedal spindle axis below the ball of the foot (the 2D_gait
+metatarsophalangeal joint centre, projected on the sole, then moved by the shoe and pedal above).
 
 Saddle geometry (``BikeFit``; all of it builder values, since moving the saddle moves a welded body):
 the hip centres lie on the seat-tube line, ``seat_tube_angle_deg`` (73°, the most common road-frame seat
@@ -53,6 +62,9 @@ from iid_pin.opensim.reader import moving_point_at_knot, parse_osim
 
 RIDER_HEIGHT, RIDER_MASS = 1.766, 69.8     # the seed's rider (Example II)
 SIDES = ("r", "l")
+# A clipless road pedal as a uniform box 70 mm long (x), 90 mm wide (y, along the spindle), 20 mm thick (z) of
+# the pedal mass: an estimate (no maker publishes pedal inertias); I = m (a² + b²) / 12 about each axis.
+PEDAL_INERTIA = (8.78e-5, 5.48e-5, 1.343e-4)
 MINUS_Y = np.array([0.0, -1.0, 0.0])
 PLUS_Y = np.array([0.0, 1.0, 0.0])
 
@@ -67,11 +79,11 @@ class BikeFit:
     pedal_angle_bdc_deg: float = 20.0       # foot angle (toe down) assumed at BDC when setting the saddle height
     pelvis_tilt_deg: float = 25.0           # forward (anterior) tilt from upright standing
     hip_distance: float | None = None       # m, bottom bracket to hip centre along the seat tube (None: from the knee)
-    sole_thickness: float = 0.0             # m, shoe sole between the foot's plantar surface and the cleat
-    cleat_stack: float = 0.0                # m, shoe sole's underside to the pedal spindle axis (cleat + pedal)
+    sole_thickness: float = 0.010           # m, shoe sole between the foot's plantar surface and the cleat
+    cleat_stack: float = 0.0158             # m, shoe sole's underside to the pedal spindle axis (cleat + pedal)
     cleat_setback: float = 0.0              # m, spindle axis behind the metatarsal heads (along the sole)
-    pedal_mass: float = 0.0                 # kg per pedal, centre of mass on the spindle axis
-    pedal_inertia: tuple = (0.0, 0.0, 0.0)  # kg m², per pedal about its centre of mass (x, y = spindle, z)
+    pedal_mass: float = 0.124               # kg per pedal, centre of mass on the spindle axis
+    pedal_inertia: tuple = PEDAL_INERTIA    # kg m², per pedal about its centre of mass (x, y = spindle, z)
 
     def spindle_offset(self) -> np.ndarray:
         """The spindle axis relative to the bare sole below the metatarsal heads, foot frame (x forward, z up)."""

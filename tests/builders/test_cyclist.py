@@ -64,12 +64,15 @@ def test_cyclist_regenerates_identically():
 
 def test_rider_size_bike_and_joints(cyclist):
     model = cyclist.pin_model
-    assert cyclist.total_mass == pytest.approx(69.8, rel=1e-9)     # the file's 10 significant digits
+    # the file's 10 significant digits; the rider's 69.8 kg and the two pedals (environment bodies, not in the
+    # problems' body weight)
+    assert cyclist.total_mass == pytest.approx(69.8 + 2 * 0.124, rel=1e-9)
     assert not cyclist.reference          # built at the rider's size: not scaled at load time
     names = cyclist.joint_names()
     assert sorted(names) == sorted(["crank", "pedal_r", "pedal_l"] + [f"{j}_{s}" for s in "rl" for j in LEG])
-    for joint in ("crank", "pedal_r", "pedal_l"):      # massless environment bodies
-        assert model.inertias[model.getJointId(joint)].mass == 0.0
+    assert model.inertias[model.getJointId("crank")].mass == 0.0      # massless crank, pedals of 0.124 kg
+    for joint in ("pedal_r", "pedal_l"):
+        assert model.inertias[model.getJointId(joint)].mass == pytest.approx(0.124, rel=1e-9)
     data = model.createData()
     for crank in (0.0, 1.0, 2.5):
         pin.forwardKinematics(model, data, _posture(model, {"crank": crank}))
