@@ -97,7 +97,11 @@ def test_crank_moment_of_the_pedal_forces_follows_the_law_and_gives_the_power(so
             force = -result.outputs[f"pedal_{s}_force_on_b"][k]
             moment[k] += arm[2] * force[0] - arm[0] * force[2]     # y component of arm × force
     np.testing.assert_allclose(moment, _law(result), atol=1e-6 * 240)
-    np.testing.assert_allclose(result.outputs["crank_moment"], moment, atol=1e-9)
+    # the loops' generalized force on the crank also carries the foot's moment on each pedal about its spindle,
+    # which only turns the pedal's inertia (< 0.01 N m)
+    on_pedals = sum(result.outputs[f"pedal_{s}_moment_on_b"][:, 1] for s in SIDES)
+    assert np.max(np.abs(on_pedals)) < 0.01
+    np.testing.assert_allclose(result.outputs["crank_moment"], moment - on_pedals, atol=1e-9)
     velocity = result.v[:, result.joint("crank")]
     np.testing.assert_allclose(velocity, 2 * math.pi * 94.7 / 60, rtol=1e-12)
     power = _simpson_mean(result.time, moment * velocity)
@@ -145,9 +149,13 @@ def test_joint_torques_recheck_against_pinocchio_rnea(solved):
         rnea = pin.rnea(model, data, q, v, a)
         np.testing.assert_allclose(rnea, tau, atol=1e-6 * 685.0)
         np.testing.assert_allclose(result.tau_muscle[k] + result.tau_contact[k], rnea, atol=1e-8 * 685.0)
-        # the pedals are free on their spindles: no moment between a foot and its pedal about y
+        # the pedals are free on their spindles: the foot's moment about y only turns the pedal's inertia
         for s in SIDES:
-            assert abs(result.outputs[f"pedal_{s}_moment_on_b"][k][1]) < 1e-6
+            joint = model.getJointId(f"pedal_{s}")
+            turn = a[crank] + a[model.joints[joint].idx_v]
+            inertia = model.inertias[joint].inertia[1, 1]
+            assert inertia > 0.0
+            assert result.outputs[f"pedal_{s}_moment_on_b"][k][1] == pytest.approx(-inertia * turn, abs=1e-6)
 
 
 @pytest.mark.slow
@@ -193,7 +201,8 @@ def test_max_max_criterion_in_the_same_nlp(tmp_path):
     result = read_result(out)
     peak = result.outputs["muscles_activation"].max()
     assert result.objective == pytest.approx(peak, abs=1e-6)
-    np.testing.assert_allclose(result.outputs["crank_moment"], _law(result), atol=1e-6 * 240)
+    on_pedals = sum(result.outputs[f"pedal_{s}_moment_on_b"][:, 1] for s in SIDES)   # turns the pedals' inertia
+    np.testing.assert_allclose(result.outputs["crank_moment"], _law(result) - on_pedals, atol=1e-6 * 240)
 
 
 @pytest.mark.slow
