@@ -511,8 +511,8 @@ def test_mass_from_the_model_leaves_out_the_environment_bodies(tmp_path, root):
     from iid_pin.validation.quantities import result_mass
 
     text = (root / "urdf" / "cyclist.urdf").read_text()
-    # the bundled crank is massless: give it 2 kg, and each pedal 0.5 kg
-    for link, mass in (("crank_arms", 2.0), ("pedal_body_r", 0.5), ("pedal_body_l", 0.5)):
+    # the bundled crank is massless: give it 2 kg (each bundled pedal weighs 0.124 kg)
+    for link, mass in (("crank_arms", 2.0),):
         text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial><mass value="{mass}"/>'
                             '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
     urdf = tmp_path / "cyclist.urdf"
@@ -520,6 +520,6 @@ def test_mass_from_the_model_leaves_out_the_environment_bodies(tmp_path, root):
     total = sum(inertia.mass for inertia in pin.buildModelFromUrdf(str(urdf)).inertias)
     stored = (root / "problems" / "pedaling.toml").read_text()
     result = SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text=stored)
-    assert result_mass(result) == pytest.approx(total - 3.0, rel=1e-12)
+    assert result_mass(result) == pytest.approx(total - 2.0 - 2 * 0.124, rel=1e-12)
     assert result_mass(SimpleNamespace(subject={}, summary={}, model_path=str(urdf), problem_text="")) == \
         pytest.approx(total, rel=1e-12)
