@@ -70,7 +70,14 @@ LITERATURE = {
     "rajagopal_acromial_r_in_torso": ((0.003155, 0.3715, 0.17), SOURCE_RAJAGOPAL),
     # landmark heights / standing height (Drillis & Contini), to state the model's reference height.
     "winter_height_ratio": ({"ankle": 0.039, "knee": 0.285, "hip": 0.530, "shoulder": 0.818}, SOURCE_WINTER),
+    # foot length (back of the heel to the tip of the longest toe) / standing height: places the toe tip of
+    # the toe segment (2D_gait's toes body has a mesh but no contact point in front of the metatarsal heads).
+    "winter_foot_length_ratio": (0.152, SOURCE_WINTER),
 }
+# The MTP joint's range when the toes are a segment (2D_gait welds them): not a joint limit, only a bound that
+# keeps the solver in the physiological region (passive MTP extension reaches about 60-90 deg); the MTP's
+# passive moment is the problem's (a linear spring, docs/models.md).
+MTP_RANGE = (math.radians(-30.0), math.radians(90.0))
 
 # Trunk muscles of gait2392 (right side; the lumped model doubles the force). Points: (body, location).
 TRUNK_MUSCLES = {
@@ -128,8 +135,15 @@ def _subtract(whole, parts) -> tuple[float, np.ndarray, np.ndarray]:
 # ----------------------------------------------------------------------------------------------
 # The build
 # ----------------------------------------------------------------------------------------------
-def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_arms: bool = False) -> ModelSpec:
-    """Assemble the SVJ (``with_arms=False``) or SVJA model at the OpenSim model's own size."""
+def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_arms: bool = False,
+               toes: bool = False) -> ModelSpec:
+    """Assemble the SVJ (``with_arms=False``) or SVJA model at the OpenSim model's own size.
+
+    ``toes``: the toes are their own segment on an MTP joint (``mtp_angle``, > 0 = MTP dorsiflexion, the heel
+    up with the toes flat) at 2D_gait's mtp centre, and the chain's root pivots about the toe tip
+    (``root_pitch`` > 0: the toes roll onto their tip); frames ``heel`` (foot), ``ball`` (on the floor below
+    the MTP centre) and ``toe`` (the toe tip) on the toe segment. Without: the rigid foot turns about the
+    front of 2D_gait's forefoot sphere (``root_pitch`` is the heel rise)."""
     gait = unrotated(parse_osim(gait_path))
     arm = unrotated(parse_osim(arm_path)) if with_arms else None
     # bodies and muscles through the OpenSim importer: the leg muscles by LEG_PATH_APPROXIMATION's rules (a "fit"
@@ -147,6 +161,10 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     o_foot = np.array([ankle_r[0], floor_y, 0.0])  # the sole point below the ankle centre
     link_origin = {"foot": o_foot, "shank": sagittal(ankle_r), "thigh": sagittal(knee_r), "pelvis": np.zeros(3)}
     leg_link = {"femur": "thigh", "tibia": "shank", "talus": "foot", "calcn": "foot", "toes": "foot"}
+    mtp_r = sagittal(off["r"]["toes_r"])   # the 2D_gait mtp joint centre (its toes body's origin)
+    if toes:
+        link_origin["toes"] = mtp_r
+        leg_link["toes"] = "toes"
 
     def leg_point(body: str, p: np.ndarray) -> tuple[str, np.ndarray]:
         """A right-leg-side point (body frame) in our link frame; lateral from the hip plane."""
@@ -162,7 +180,8 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     # ---- segments
     links = [TreeLink("world"), TreeLink("root_x_link"), TreeLink("root_z_link"), TreeLink("toe_pivot")]
     lumped = {}
-    for link_name, bodies in (("foot", ("talus", "calcn", "toes")), ("shank", ("tibia",)), ("thigh", ("femur",))):
+    feet = (("foot", ("talus", "calcn")), ("toes", ("toes",))) if toes else (("foot", ("talus", "calcn", "toes")),)
+    for link_name, bodies in (*feet, ("shank", ("tibia",)), ("thigh", ("femur",))):
         parts = []
         for s in ("r", "l"):
             for b in bodies:
@@ -209,7 +228,8 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     lumped["torso"] = torso
 
     body_notes = {
-        "foot": "2D_gait talus+calcn+toes, both feet",
+        "foot": "2D_gait talus+calcn, both feet" if toes else "2D_gait talus+calcn+toes, both feet",
+        "toes": "2D_gait toes, both feet",
         "shank": "2D_gait tibia, both legs",
         "thigh": "2D_gait femur, both legs",
         "pelvis": "2D_gait pelvis",
@@ -217,11 +237,14 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
         "upper_arm": "arm26 r_humerus, both arms",
         "forearm": "arm26 r_ulna_radius_hand, both arms",
     }
-    order = ["foot", "shank", "thigh", "pelvis", "torso"] + (["upper_arm", "forearm"] if arm is not None else [])
+    order = (["toes"] if toes else []) + ["foot", "shank", "thigh", "pelvis", "torso"]
+    order += ["upper_arm", "forearm"] if arm is not None else []
+    if toes:
+        links.append(TreeLink("mtp_link"))
     for name in order:
         m, c, inertia = lumped[name]
         links.append(TreeLink(name, float(m), C @ c, symmetric(C @ inertia @ C.T), body_notes[name]))
-    for fname in ("heel", "toe", "sole"):
+    for fname in ("heel", "toe", "sole") + (("ball",) if toes else ()):
         links.append(TreeLink(fname))
 
     # ---- joints
@@ -231,17 +254,34 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
         return float(j.coordinates[0].lower), float(j.coordinates[0].upper)
 
     pelvis_coords = {c.name: (c.lower, c.upper) for c in gait.joints["groundPelvis"].coordinates}
-    toe_offset = np.array([toe_x - o_foot[0], 0.0, 0.0])
+    if toes:
+        ref_h = _reference_height(off["r"], floor_y, shoulder_torso, lumbar, hip_r, lit["winter_height_ratio"])
+        toe_x = heel_x + LITERATURE["winter_foot_length_ratio"][0] * ref_h   # the toe tip
+        root_child, pivot_note = "toes", "toe segment's pitch about the toe tip: > 0 rolls the toes onto their tip"
+        pivot_offset = np.array([toe_x - mtp_r[0], floor_y - mtp_r[1], 0.0])   # toe tip from the MTP centre (OpenSim axes)
+    else:
+        root_child, pivot_note = "foot", "foot pitch about the toe (forefoot) point: > 0 lifts the heel"
+        pivot_offset = np.array([toe_x - o_foot[0], 0.0, 0.0])
+    toe_offset = C @ pivot_offset if toes else pivot_offset
     joints = [
         TreeJoint("root_x", "prismatic", "world", "root_x_link", np.zeros(3), np.array([1.0, 0, 0]), *pelvis_coords["pelvis_tx"],
               note="range of 2D_gait pelvis_tx"),
         TreeJoint("root_z", "prismatic", "root_x_link", "root_z_link", np.zeros(3), np.array([0, 0, 1.0]), *pelvis_coords["pelvis_ty"],
               note="range of 2D_gait pelvis_ty"),
         TreeJoint("root_pitch", "revolute", "root_z_link", "toe_pivot", toe_offset.copy(), y.copy(),
-              *pelvis_coords["pelvis_tilt"],
-              note="foot pitch about the toe (forefoot) point: > 0 lifts the heel; range of 2D_gait pelvis_tilt"),
-        TreeJoint("toe_pivot_joint", "fixed", "toe_pivot", "foot", -toe_offset,
-              note="back from the pivot at the toe to the foot origin (on the sole below the ankle)"),
+              *pelvis_coords["pelvis_tilt"], note=f"{pivot_note}; range of 2D_gait pelvis_tilt"),
+        TreeJoint("toe_pivot_joint", "fixed", "toe_pivot", root_child, -toe_offset,
+              note="back from the pivot at the toe to the " + ("MTP centre" if toes else
+                                                               "foot origin (on the sole below the ankle)")),
+    ]
+    if toes:
+        joints += [
+            TreeJoint("mtp_angle", "revolute", "toes", "mtp_link", np.zeros(3), y.copy(), *MTP_RANGE,
+                      note="2D_gait mtp_r centre (a weld there) as a pin: > 0 dorsiflexes the MTP (heel up, toes flat)"),
+            TreeJoint("mtp_link_joint", "fixed", "mtp_link", "foot", C @ (o_foot - mtp_r),
+                      note="from the MTP centre to the foot origin (on the sole below the ankle)"),
+        ]
+    joints += [
         TreeJoint("ankle_angle", "revolute", "foot", "shank", C @ (sagittal(ankle_r) - o_foot), y.copy(), *rng(gait.joints["ankle_r"]),
               note="2D_gait ankle_r (reversed: child is the shank)"),
         TreeJoint("knee_angle", "revolute", "shank", "thigh", C @ (sagittal(knee_r) - sagittal(ankle_r)), y.copy(),
@@ -262,10 +302,16 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
     joints += [
         TreeJoint("heel_joint", "fixed", "foot", "heel", np.array([heel_x - o_foot[0], 0.0, 0.0]),
               note="back of the 2D_gait heel contact sphere, on the floor"),
+        TreeJoint("toe_joint", "fixed", "toes", "toe", toe_offset.copy(),
+                  note="the toe tip on the floor: back of the heel sphere + foot length (Winter ratio)")
+        if toes else
         TreeJoint("toe_joint", "fixed", "foot", "toe", np.array([toe_x - o_foot[0], 0.0, 0.0]),
               note="front of the 2D_gait forefoot contact sphere, on the floor"),
         TreeJoint("sole_joint", "fixed", "foot", "sole", np.zeros(3), note="below the ankle centre, on the floor"),
     ]
+    if toes:
+        joints.append(TreeJoint("ball_joint", "fixed", "toes", "ball", C @ np.array([0.0, floor_y - mtp_r[1], 0.0]),
+                                note="below the MTP centre, on the floor (the metatarsal heads)"))
 
     # ---- muscles
     muscles = []
@@ -393,10 +439,11 @@ def _reference_height(off, floor_y, shoulder_torso, lumbar, hip_r, ratios) -> fl
 
 
 def build_urdf(gait_path, arm_path=None, with_arms: bool = False, height: float | None = None,
-               mass: float | None = None, urdf_dir: str | Path | None = None) -> str:
+               mass: float | None = None, urdf_dir: str | Path | None = None, toes: bool = False) -> str:
     """URDF text of SVJ/SVJA, scaled to (height m, mass kg) if given (None: the OpenSim model's size).
-    ``urdf_dir``: the folder the URDF goes to, so that it names 2D_gait.osim relative to itself."""
-    spec = build_spec(gait_path, arm_path, with_arms)
+    ``urdf_dir``: the folder the URDF goes to, so that it names 2D_gait.osim relative to itself; ``toes``: a
+    toe segment on an MTP joint (see build_spec)."""
+    spec = build_spec(gait_path, arm_path, with_arms, toes)
     if urdf_dir is not None:
         rel = os.path.relpath(os.path.abspath(gait_path), os.path.abspath(urdf_dir))
         spec = replace(spec, opensim=replace(spec.opensim, file=Path(rel).as_posix()))

@@ -29,6 +29,9 @@ PUBLISHED = {
     "lumbar_extension": ((-0.35, 30.72, 0.25, -20.36), (-0.5235987755982988, 0.17)),
 }
 DAMPING = 0.1   # N m s/rad, Falisse et al. 2019 (every joint)
+# Joints with a linear passive moment −K q − d q̇ instead (stiffness K N m/rad, damping d N m s/rad), per foot:
+# the MTP of Falisse, Afschrift & De Groote 2022 (PLOS ONE 17:e0256311; PredSim's "2022paper" MTP settings).
+LINEAR = {"mtp_angle": (25.0, 2.0)}
 SIDES = ("_r", "_l")
 
 
@@ -36,6 +39,12 @@ def published(joint: str):
     """The published (k, θ) of a joint by its OpenSim name (``_r``/``_l`` sides included), or None."""
     base = joint[:-2] if joint.endswith(SIDES) else joint
     return PUBLISHED.get(joint, PUBLISHED.get(base))
+
+
+def published_linear(joint: str):
+    """The published linear (stiffness, damping) of a joint (``_r``/``_l`` sides included), or None."""
+    base = joint[:-2] if joint.endswith(SIDES) else joint
+    return LINEAR.get(joint, LINEAR.get(base))
 
 
 def limit_moment(q, k, theta):
@@ -60,6 +69,7 @@ class JointLaw:
     theta: tuple
     damping: float
     scale: float
+    stiffness: float = 0.0   # N m/rad: a linear spring −stiffness · q (rest at q = 0) instead of the limit moments
 
 
 @dataclass
@@ -105,7 +115,7 @@ class PassiveJoint:
     def build(cls, name, settings, model, key):
         chosen = settings["joints"]
         if chosen is None:
-            chosen = {j: {} for j in model.joint_names if published(j) is not None}
+            chosen = {j: {} for j in model.joint_names if published(j) is not None or published_linear(j) is not None}
             if not chosen:
                 raise UserError("no joint of the model has published passive-moment coefficients "
                                 f"(known: {', '.join(PUBLISHED)}, with _r/_l sides): list the joints with k and "
@@ -115,6 +125,12 @@ class PassiveJoint:
             index = model.joint_index(joint, f"{key}.joints")
             pin_model = model.sym.model
             q_index = pin_model.joints[pin_model.getJointId(joint)].idx_q
+            linear = published_linear(joint)
+            if linear is not None and not own.get("k"):
+                damping, scale = own.get("damping"), own.get("scale")
+                laws.append(JointLaw(joint, index, q_index, None, None, linear[1] if damping is None else damping,
+                                     settings["scale"] if scale is None else scale, linear[0]))
+                continue
             default = published(joint)
             k, theta = own.get("k") or (default and default[0]), own.get("theta") or (default and default[1])
             if not k or not theta:
@@ -143,7 +159,10 @@ class PassiveJoint:
         tau = ca.SX(nv, 1)
         moments = []
         for law in self.laws:
-            m = passive_moment(inputs.q[law.q_index], inputs.v[law.index], law.k, law.theta, law.damping, law.scale)
+            if law.k is None:
+                m = law.scale * (-law.stiffness * inputs.q[law.q_index] - law.damping * inputs.v[law.index])
+            else:
+                m = passive_moment(inputs.q[law.q_index], inputs.v[law.index], law.k, law.theta, law.damping, law.scale)
             tau[law.index] = tau[law.index] + m
             moments.append(m)
         if not moments:
