@@ -30,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out-dir", type=Path, default=ROOT / "urdf", help="where svj.urdf and svja.urdf are written")
     ap.add_argument("--height", type=float, default=None, help="subject height in m (default: the model's)")
     ap.add_argument("--mass", type=float, default=None, help="subject mass in kg (default: the model's)")
+    ap.add_argument("--toes", action="store_true",
+                    help="jumpers with a toe segment on an MTP joint (the toe tip on the floor; docs/models.md)")
     fit = BikeFit()
     ap.add_argument("--rider-height", type=float, default=RIDER_HEIGHT, help="cyclist height in m (the seed's)")
     ap.add_argument("--rider-mass", type=float, default=RIDER_MASS, help="cyclist mass in kg (the seed's)")
@@ -47,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
                   args.pelvis_tilt, args.hip_distance)
     try:
         for path in build_models(args.sources, args.out_dir, args.height, args.mass, fit, args.rider_height,
-                                 args.rider_mass):
+                                 args.rider_mass, toes=args.toes):
             print(f"wrote {path}")
     except UserError as exc:
         print(f"build_models: error: {exc}", file=sys.stderr)
