@@ -268,7 +268,8 @@ def build_spec(gait_path: str | Path, arm_path: str | Path | None = None, with_a
               note="range of 2D_gait pelvis_tx"),
         TreeJoint("root_z", "prismatic", "root_x_link", "root_z_link", np.zeros(3), np.array([0, 0, 1.0]), *pelvis_coords["pelvis_ty"],
               note="range of 2D_gait pelvis_ty"),
-        TreeJoint("root_pitch", "revolute", "root_z_link", "toe_pivot", toe_offset.copy(), y.copy(),
+        # the pivot on the floor z = 0 (the toes' MTP centre sits above it)
+        TreeJoint("root_pitch", "revolute", "root_z_link", "toe_pivot", np.array([toe_offset[0], 0.0, 0.0]), y.copy(),
               *pelvis_coords["pelvis_tilt"], note=f"{pivot_note}; range of 2D_gait pelvis_tilt"),
         TreeJoint("toe_pivot_joint", "fixed", "toe_pivot", root_child, -toe_offset,
               note="back from the pivot at the toe to the " + ("MTP centre" if toes else

@@ -66,7 +66,7 @@ def test_toe_geometry(models):
     # in front of the back of the heel, the ball below the 2D_gait mtp centre, 2.9 cm below it
     height = float(re.search(r'iid_reference height="([0-9.]+)"', (ROOT / "urdf" / "svj.urdf").read_text())[1])
     for frame in ("toe", "ball", "heel"):
-        assert abs(f_toes[frame][2] - f_toes["heel"][2]) < 1e-12
+        assert abs(f_toes[frame][2]) < 1e-12 and abs(f_rigid.get(frame, f_rigid["toe"])[2]) < 1e-12   # floor z = 0
     assert f_toes["toe"][0] - f_toes["heel"][0] == pytest.approx(LITERATURE["winter_foot_length_ratio"][0] * height, abs=1e-9)
     mtp = f_toes["mtp_link"]
     assert mtp[0] == pytest.approx(f_toes["ball"][0], abs=1e-12)
