@@ -41,16 +41,16 @@ def test_coarse_toe_jump_rolls_onto_the_forefoot_and_takes_off(tmp_path):
     spec = load_problem(toes_problem(tmp_path), intervals=10)
     result, prepared = solve_problem(spec, out=None)
     assert result.converged
-    mtp = result.joint("mtp_angle")
-    bw = result.summary["body_weight"]
+    mtp = result.motion.joint("mtp_angle")
+    bw = result.summary.values["body_weight"]
     # held flat-footed at the start, the heel up about the MTP (toes flat) at take-off, then off the floor
-    assert result.q[0, mtp] == pytest.approx(0.0, abs=1e-6)
-    assert math.degrees(result.q[-1, mtp]) > 10.0
-    assert result.contact_force[0, 0, 2] == pytest.approx(bw, rel=1e-5)
-    assert result.contact_force[-1, 0, 2] == pytest.approx(0.0, abs=1e-5 * bw)
-    assert result.summary["jump_height"] > 0.15
+    assert result.motion.q[0, mtp] == pytest.approx(0.0, abs=1e-6)
+    assert math.degrees(result.motion.q[-1, mtp]) > 10.0
+    assert result.forces.contacts.force[0, 0, 2] == pytest.approx(bw, rel=1e-5)
+    assert result.forces.contacts.force[-1, 0, 2] == pytest.approx(0.0, abs=1e-5 * bw)
+    assert result.summary.values["jump_height"] > 0.15
     # the MTP moment is the lumped linear spring: -2 (25 q + 2 q')
     element = next(e for e in prepared.built.elements if e.name == "mtp")
     law = element.laws[0]
     assert (law.stiffness, law.damping, law.scale) == (25.0, 2.0, 2.0)
-    assert np.all(result.q[:, mtp] >= -1e-8)
+    assert np.all(result.motion.q[:, mtp] >= -1e-8)
