@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Callable
 
-from iid_pin.goals import generic, metabolics
+from iid_pin.goals import effort, generic, metabolics, periodicity, speed, tracking
 
 BOTH, CONSTRAINT_ONLY = ("cost", "constraint"), ("constraint",)
 
@@ -29,7 +29,7 @@ _MUSCLE = {"muscles": None, "normalize": "strength"}
 
 GENERIC_GOALS = MappingProxyType({
     "muscle_activity": Goal(generic.muscle_activity, {"p": 2.0, "q": 2.0, **_MUSCLE}),
-    "muscle_effort": Goal(generic.muscle_effort, {"p": 2.0, **_MUSCLE}),
+    "muscle_effort": Goal(generic.muscle_effort, {"p": 2.0, **_MUSCLE, "divide_by_displacement": False}),
     "max_max": Goal(generic.max_max, {"upper_bound": 10.0, **_MUSCLE}),
     "acceleration_smoothing": Goal(generic.acceleration_smoothing, {}),
     "duration": Goal(generic.duration, {}),
@@ -44,4 +44,10 @@ GENERIC_GOALS = MappingProxyType({
                                 CONSTRAINT_ONLY),
     "metabolic_energy": Goal(metabolics.metabolic_energy, dict(metabolics.MARGARIA_PARAMS)),
     "bhargava_energy": Goal(metabolics.bhargava_energy, dict(metabolics.BHARGAVA_PARAMS)),
+    # gait (OpenSim Moco's example2DWalking): docs/problem_format.md, docs/formulation.md
+    "periodicity": Goal(periodicity.periodicity, dict(periodicity.PERIODICITY_PARAMS), CONSTRAINT_ONLY),
+    "average_speed": Goal(speed.average_speed, dict(speed.SPEED_PARAMS)),
+    "control_effort": Goal(effort.control_effort, dict(effort.EFFORT_PARAMS)),
+    "coordinate_tracking": Goal(tracking.coordinate_tracking, dict(tracking.COORDINATE_TRACKING_PARAMS)),
+    "force_tracking": Goal(tracking.force_tracking, dict(tracking.FORCE_TRACKING_PARAMS)),
 })

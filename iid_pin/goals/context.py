@@ -2,6 +2,8 @@
 and labelled constraints (``ctx.variable``, ``ctx.constraint``)."""
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -65,6 +67,17 @@ class GoalContext:
     blocks: list = field(default_factory=list)
     variables: list = field(default_factory=list)
     key: str = ""                   # the problem-file key of the goal being built (for messages)
+    file: Path | None = None        # the problem file: data files a goal names are relative to its folder
+    read_table: Callable | None = None   # path -> measured Table (time + columns), for goals that track data
+
+    def data_path(self, name: str) -> Path:
+        """A data file a goal names, relative to the problem file's folder (KeyError when missing)."""
+        if not isinstance(name, str) or not name:
+            raise KeyError(f"the data file must be a path (a string), got {name!r}")
+        path = Path(name) if self.file is None else self.file.parent / name
+        if not path.is_file():
+            raise KeyError(f"data file not found: {path}")
+        return path
 
     @property
     def n_points(self) -> int:

@@ -4,6 +4,8 @@ in constraint mode a quantity to bound) or None when it only adds constraints (c
 import casadi as ca
 import numpy as np
 
+from iid_pin.goals.effort import divided
+
 NORMALIZATIONS = ("strength", "max_isometric_force", "excitation")
 
 
@@ -28,8 +30,9 @@ def muscle_activity(ctx, params):
 
 
 def muscle_effort(ctx, params):
-    """∫ Σ_i (f_i/N_i)^p dt over the movement (grows with duration, unlike the mean)."""
-    return ctx.integral(ca.sum1(_muscle_ratio(ctx, params) ** params["p"]))
+    """∫ Σ_i (f_i/N_i)^p dt over the movement (grows with duration, unlike the mean), divided by the centre of
+    mass displacement with ``divide_by_displacement`` (control_effort for reserves, weights, |u|^p)."""
+    return divided(ctx, params, ctx.integral(ca.sum1(_muscle_ratio(ctx, params) ** params["p"])))
 
 
 def max_max(ctx, params):

@@ -22,6 +22,7 @@ from iid_pin.goals.context import ConstraintBlock, GoalContext
 from iid_pin.model.environment import environment_joints, graded_gravity, move_environment_joints, person_model
 from iid_pin.model.loading import load_human
 from iid_pin.model.symbolic import SymbolicDynamics
+from iid_pin.measured.readers import read_table
 from iid_pin.problem.coordinates import rows_of
 from iid_pin.problem.dependent import consistent_guess
 from iid_pin.problem.derivatives import lifted_derivatives
@@ -156,7 +157,7 @@ def build_problem(spec: ProblemSpec, guess: Guess | None = None) -> BuiltProblem
                                  param_symbols, elements, guess, spec.path)
     element_vars, time_row, Z = _point_inputs(pm, traj, T, motions, params)
 
-    ctx = _goal_context(traj, T, motions, joints, model, elements, pm, param_symbols, posture.free)
+    ctx = _goal_context(traj, T, motions, joints, model, elements, pm, param_symbols, posture.free, spec.path)
     term_values, term_names = _goal_terms(spec.goals, ctx, pm.costs, spec.path)
     rows = _rows(pm, traj, T, joints, bounds, posture.free, motions, element_vars, ctx, term_values,
                  spec.coordinates, model.pin, spec.path)
@@ -308,7 +309,7 @@ def _point_inputs(pm, traj, T: ca.MX, motions: Motions, params: ca.MX) -> tuple:
 # --- goals ---
 
 def _goal_context(traj, T: ca.MX, motions: Motions, joints: _Joints, model: _Model, elements: list, pm,
-                  param_symbols: dict, initial_free: list) -> GoalContext:
+                  param_symbols: dict, initial_free: list, path) -> GoalContext:
     """What the goals are written in: the trajectory and the per-point outputs as symbols."""
     names = joints.names
     ctx = GoalContext(tau=traj.tau, T=T, weights=traj.weights, q=motions.Q, v=motions.V, a=motions.A,
@@ -317,7 +318,7 @@ def _goal_context(traj, T: ca.MX, motions: Motions, joints: _Joints, model: _Mod
                       output_sizes={n: output_size(o) for n, o in pm.outputs.items()},
                       state_derivatives=[d for _, _, d in pm.states],
                       held_start=[names[i] for i in joints.free if names[i] not in initial_free],
-                      model=model.pin, q_reference=joints.fixed_values.copy())
+                      model=model.pin, q_reference=joints.fixed_values.copy(), file=path, read_table=read_table)
     # Outputs marked in_nlp (COM, activations) are always in the point function: the NLP then has the
     # same sparsity as before goals requested outputs lazily, and IPOPT (sensitive to structural zeros
     # through the linear solver's ordering on these non-convex problems) takes the same path.
