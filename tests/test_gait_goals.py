@@ -260,3 +260,95 @@ def test_bundled_example_data_read():
     loads = read_external_loads(base / "referenceGRF.xml")
     assert set(loads.forces) == {"Right_GRF", "Left_GRF"} and loads.datafile.is_file()
     assert math.isclose(read_table(loads.datafile).time[-1], table.time[-1], rel_tol=1e-6)
+
+
+# --- a tiny problem: one joint tracking a prescribed sine ---
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+KNEE_TRACKING = f"""
+[model]
+urdf = "{ROOT / 'urdf' / 'squat_to_stand.urdf'}"
+fixed_joints = {{ hip_flexion_r = 0.0, ankle_angle_r = 0.0 }}
+[initial]
+posture = {{ knee_angle_r = -1.0 }}
+free = ["knee_angle_r"]
+[transcription]
+intervals = 20
+[duration]
+guess = 1.0
+min = 1.0
+max = 1.0
+[forces.knee]
+element = "reserve"
+joints = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]   # the held joints' rows need their torques too
+weight = 0.0
+max = 5000.0
+[[objective]]
+term = "coordinate_tracking"
+file = "knee.sto"
+weights = {{ knee_angle_r = 10.0 }}
+lowpass = 6.0
+[[objective]]
+term = "control_effort"
+weight = 1e-6
+exponent = 3
+[[constraint]]
+term = "periodicity"
+pairs = []                       # one leg: plain periodicity
+[solver]
+compile = false
+"""
+
+
+def _knee_problem(tmp_path, text=KNEE_TRACKING):
+    time = np.linspace(0.0, 1.0, 101)
+    write_sto(tmp_path / "knee.sto", time, {"knee_angle_r": np.degrees(-1.0 + 0.5 * np.sin(2 * np.pi * time))},
+              in_degrees=True)
+    (tmp_path / "knee.toml").write_text(text)
+    return tmp_path / "knee.toml"
+
+
+def test_one_joint_tracks_a_prescribed_sine(tmp_path):
+    from iid_pin.problem.spec import load_problem
+    from iid_pin.solve.driver import solve_problem
+
+    result, _ = solve_problem(load_problem(_knee_problem(tmp_path)), warm_start=False)
+    assert result.converged, result.status
+    knee = result.q[:, result.joint("knee_angle_r")]
+    expected = -1.0 + 0.5 * np.sin(2 * np.pi * np.asarray(result.time))
+    assert np.abs(knee - expected).max() < 2e-3            # the 1 Hz sine passes the 6 Hz filter
+    assert knee[-1] == pytest.approx(knee[0], abs=1e-8)     # periodic
+
+
+@pytest.mark.parametrize("old,new,key,words", [
+    ("lowpass = 6.0", "lowpas = 6.0", "objective[0].lowpas", "did you mean 'lowpass'"),
+    ("lowpass = 6.0", 'lowpass = "six"', "objective[0].lowpass", "must be a number"),
+    ("exponent = 3", "exponent = [3]", "objective[1].exponent", "must be a number"),
+    ('term = "periodicity"', 'term = "periodicity"\nspeeds = 1', "constraint[0].speeds", "true or false"),
+])
+def test_bad_goal_keys_name_file_and_key(tmp_path, old, new, key, words):
+    from iid_pin.base.errors import UserError
+    from iid_pin.problem.spec import load_problem
+
+    path = _knee_problem(tmp_path, KNEE_TRACKING.replace(old, new, 1))
+    with pytest.raises(UserError) as err:
+        load_problem(path)
+    assert str(path) in str(err.value) and f"[{key}]" in str(err.value) and words in str(err.value)
+
+
+@pytest.mark.parametrize("old,new,words", [
+    ('term = "periodicity"', 'term = "periodicity"\nexclude = ["pelvis_tx"]', "pelvis_tx"),
+    ('file = "knee.sto"', 'file = "none.sto"', "not found"),
+    ("[[constraint]]", '[[constraint]]\nterm = "average_speed"\nlower = 1.0\nupper = 1.0\n'
+                       'coordinate = "knee_angle_r"\n[[constraint]]', "not a translation"),
+])
+def test_bad_goal_values_fail_at_build_naming_file_and_key(tmp_path, old, new, words):
+    from iid_pin.base.errors import UserError
+    from iid_pin.problem.build import build_problem
+    from iid_pin.problem.spec import load_problem
+
+    path = _knee_problem(tmp_path, KNEE_TRACKING.replace(old, new, 1))
+    with pytest.raises(UserError) as err:
+        build_problem(load_problem(path))
+    assert str(path) in str(err.value) and words in str(err.value)

@@ -48,7 +48,8 @@ def controls(ctx, names) -> list:
 
 
 def _power(u, p: float):
-    return u * u if p == 2 else ca.power(u * u, p / 2)
+    """|u|^p; as (u²)^(p/2) its Hessian would be 0 · ∞ = NaN at u = 0, through |u| it is p(p−1)|u|^(p−2)."""
+    return u * u if p == 2 else ca.fabs(u) ** p
 
 
 def control_effort(ctx, params):
