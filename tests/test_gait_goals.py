@@ -194,7 +194,7 @@ def test_coordinate_tracking_zero_on_the_data(tmp_path):
     q = np.vstack([0.6 * tau, np.zeros(K), 0.5 * np.sin(2 * np.pi * tau)])
     assert abs(_evaluate(ctx, value, 0.5, q)[0]) < 1e-6        # the linear interpolation of the data's sine
     q[2] += 0.1
-    assert _evaluate(ctx, value, 0.5, q)[0] == pytest.approx(4.0 * 0.01, rel=1e-3)   # the mean of w δ²
+    assert _evaluate(ctx, value, 0.5, q)[0] == pytest.approx(0.5 * 4.0 * 0.01, rel=1e-3)   # ∫ w δ² dt
     for params, words in (({"file": "nope.sto"}, "not found"), ({"weights": {"knee": 1.0}}, "knee"),
                           ({"lowpass": 500.0}, "Nyquist"), ({"start": 0.1}, "window")):
         ctx = _context(names=["pelvis_tx", "pelvis_tilt", "hip_r"], model=model, file=tmp_path / "problem.toml")
@@ -242,8 +242,11 @@ def test_force_tracking_zero_on_the_data(tmp_path):
     value = GENERIC_GOALS["force_tracking"].function(ctx, params)
     q = np.zeros((len(NAMES), K))
     assert abs(_evaluate(ctx, value, 0.5, q, None, values)[0]) < 1e-5
-    values["front_r_force"] = values["front_r_force"] + np.array([[0.0], [0.0], [70.0]])    # +70 N up: 0.1 BW
-    assert _evaluate(ctx, value, 0.5, q, None, values)[0] == pytest.approx(2.0 * 0.01, rel=1e-3)
+    values["front_r_force"] = values["front_r_force"] + np.array([[0.0], [0.0], [70.0]])    # +70 N up
+    assert _evaluate(ctx, value, 0.5, q, None, values)[0] == pytest.approx(2.0 * 70.0**2 * 0.5 / 700.0, rel=1e-3)
+    ctx = _context(elements=contacts, outputs=outputs, file=tmp_path / "p.toml")
+    value = GENERIC_GOALS["force_tracking"].function(ctx, {**params, "divide_by_duration": True})
+    assert _evaluate(ctx, value, 0.5, q, None, values)[0] == pytest.approx(2.0 * 70.0**2 / 700.0, rel=1e-3)
     for bad, words in (({"groups": {"Left_GRF": ["heel_r"]}}, "not an ExternalForce"),
                        ({"groups": {"Right_GRF": ["toe"]}}, "not a contact element"),
                        ({"directions": ["y", "w"]}, "directions")):

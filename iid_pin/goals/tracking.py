@@ -40,7 +40,7 @@ def _check_common(params) -> None:
 
 
 def _squared_error(ctx, params, per_point):
-    """The mean over time of a (1, K) row (``divide_by_duration``), else its integral ∫ dt (Moco's)."""
+    """The integral ∫ dt of a (1, K) row (Moco's), or its mean over time with ``divide_by_duration``."""
     return ctx.mean(per_point) if params["divide_by_duration"] else ctx.integral(per_point)
 
 
@@ -76,8 +76,8 @@ def _tracked_columns(ctx, params, table) -> list:
 def coordinate_tracking(ctx, params):
     """Σ_c w_c (x_c − d_c(τ))² over the tracked columns c (coordinate values; speeds with ``speeds``), the
     data d from ``file`` (.sto/.mot; degrees converted by its inDegrees header, translations left in m),
-    low-pass filtered at ``lowpass`` Hz, its window [start, end] s mapped onto 0..T; the mean over time
-    (``divide_by_duration``, default) or the integral (OpenSim Moco's MocoStateTrackingGoal)."""
+    low-pass filtered at ``lowpass`` Hz, its window [start, end] s mapped onto 0..T; the integral over time
+    (OpenSim Moco's MocoStateTrackingGoal) or, with ``divide_by_duration``, the mean."""
     _check_common(params)
     table = ctx.read_table(ctx.data_path(params["file"]))
     total = 0
@@ -120,10 +120,11 @@ def _key(table, name: str) -> str:
 
 
 def force_tracking(ctx, params):
-    """Σ_g w_g Σ_d ((F_g,d − R_g,d(τ)) / BW)² over the groups g (ExternalForce name -> contact elements, their
-    ``{element}_force`` outputs summed) and the ``directions`` d, BW the body weight; the reference R from the
-    ExternalLoads ``file`` and its data file, turned from OpenSim's ground (y up) into the model's world
-    (z up) unless ``frame`` = "model"; filter, window and mean/integral as coordinate_tracking."""
+    """(1/BW) Σ_g w_g Σ_d (F_g,d − R_g,d(τ))² over the groups g (ExternalForce name -> contact elements, their
+    ``{element}_force`` outputs summed) and the ``directions`` d, BW the body weight (Moco's
+    MocoContactTrackingGoal, N s as an integral); the reference R from the ExternalLoads ``file`` and its data
+    file, turned from OpenSim's ground (y up) into the model's world (z up) unless ``frame`` = "model";
+    filter, window and integral/mean as coordinate_tracking."""
     _check_common(params)
     if params["frame"] not in FRAMES:
         raise KeyError(f"'frame' must be one of {', '.join(FRAMES)}, got {params['frame']!r}")
@@ -147,11 +148,11 @@ def force_tracking(ctx, params):
         if params["frame"] == "opensim":
             data = OPENSIM_TO_MODEL @ data
         model = sum(ctx.output(f"{m}_force") for m in members)
-        error = (model[rows, :] - ca.DM(data[rows, :])) / ctx.body_weight
+        error = model[rows, :] - ca.DM(data[rows, :])
         total = total + params["weights"].get(group, 1.0) * ca.sum1(error ** 2)
-    return _squared_error(ctx, params, total)
+    return _squared_error(ctx, params, total) / ctx.body_weight
 
 
-_COMMON = {"file": None, "lowpass": 0.0, "lowpass_order": 4, "start": None, "end": None, "divide_by_duration": True}
+_COMMON = {"file": None, "lowpass": 0.0, "lowpass_order": 4, "start": None, "end": None, "divide_by_duration": False}
 COORDINATE_TRACKING_PARAMS = {**_COMMON, "weights": {}, "speeds": False, "allow_unused": False}
 FORCE_TRACKING_PARAMS = {**_COMMON, "groups": None, "weights": {}, "directions": ["x", "y", "z"], "frame": "opensim"}
