@@ -355,3 +355,120 @@ def test_bad_goal_values_fail_at_build_naming_file_and_key(tmp_path, old, new, w
     with pytest.raises(UserError) as err:
         build_problem(load_problem(path))
     assert str(path) in str(err.value) and words in str(err.value)
+
+
+# --- small solved problems with known answers ---
+
+def _link(name, parent, joint, kind, axis, origin, mass=1.0, com=(0.0, 0.0, 0.0), limit=(-3.0, 3.0)):
+    return f"""
+  <joint name="{joint}" type="{kind}">
+    <parent link="{parent}"/><child link="{name}"/>
+    <origin xyz="{' '.join(map(str, origin))}" rpy="0 0 0"/><axis xyz="{' '.join(map(str, axis))}"/>
+    <limit lower="{limit[0]}" upper="{limit[1]}" effort="1000" velocity="100"/>
+  </joint>
+  <link name="{name}">
+    <inertial><origin xyz="{' '.join(map(str, com))}" rpy="0 0 0"/><mass value="{mass}"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>"""
+
+
+def _urdf(path, *links):
+    path.write_text(f'<?xml version="1.0"?>\n<robot name="test">\n  <link name="world"/>{"".join(links)}\n</robot>\n')
+    return path
+
+
+def test_block_at_an_average_speed_with_a_free_final_time(tmp_path):
+    """A 1 kg block from rest to rest at 1.2 m/s on average, T free in [0.4, 0.6] s, minimum ∫ u² dt (u = F/20):
+    the optimum is a(t) linear (12 m/s² at most), ∫ a² dt = 12 d²/T³ with d = 1.2 T, falling with T: T = 0.6 s,
+    ∫ u² dt = 28.8/400."""
+    from iid_pin.problem.spec import load_problem
+    from iid_pin.solve.driver import solve_problem
+
+    _urdf(tmp_path / "block.urdf", _link("block", "world", "slide_x", "prismatic", (1, 0, 0), (0, 0, 0)))
+    (tmp_path / "block.toml").write_text("""
+[model]
+urdf = "block.urdf"
+[initial]
+posture = { slide_x = 0.0 }
+[final_guess]
+posture = { slide_x = 0.6 }
+[transcription]
+intervals = 20
+[duration]
+min = 0.4
+max = 0.6
+guess = 0.5
+[forces.push]
+element = "reserve"
+joints = ["slide_x"]
+weight = 0.0
+max = 20.0
+[[objective]]
+term = "control_effort"
+[[constraint]]
+term = "average_speed"
+coordinate = "slide_x"
+lower = 1.2
+upper = 1.2
+[[constraint]]
+term = "initial_rest"
+[[constraint]]
+term = "final_rest"
+[solver]
+compile = false
+""")
+    result, _ = solve_problem(load_problem(tmp_path / "block.toml"), warm_start=False)
+    assert result.converged, result.status
+    assert result.time[-1] == pytest.approx(0.6, abs=1e-6)
+    x = result.q[:, result.joint("slide_x")]
+    assert (x[-1] - x[0]) / result.time[-1] == pytest.approx(1.2, rel=1e-8)
+    assert result.objective == pytest.approx(0.072, rel=1e-6)
+
+
+def test_symmetric_pendulum_pair_swings_at_its_natural_half_period(tmp_path):
+    """Two equal pendulums hanging side by side, started at +0.3 and −0.3 rad, with symmetric periodicity
+    (swing_r(T) = swing_l(0), swing_l(T) = swing_r(0), the speeds likewise) and T free: the effort-free
+    answer is each swinging passively for half its period, 2 √(I/(m g d)) K(sin² 0.15) (elliptic K)."""
+    from scipy.special import ellipk
+
+    from iid_pin.problem.spec import load_problem
+    from iid_pin.solve.driver import solve_problem
+
+    links = [_link(f"bob_{s}", "world", f"swing_{s}", "revolute", (0, 1, 0), (0, y, 0), com=(0, 0, -0.5))
+             for s, y in (("r", -0.2), ("l", 0.2))]
+    _urdf(tmp_path / "pair.urdf", *links)
+    inertia, mgd = 0.01 + 0.25, 9.81 * 0.5
+    half_period = 2 * math.sqrt(inertia / mgd) * ellipk(math.sin(0.15) ** 2)
+    (tmp_path / "pair.toml").write_text(f"""
+[model]
+urdf = "pair.urdf"
+gravity = [0.0, 0.0, -9.81]
+[initial]
+posture = {{ swing_r = 0.3, swing_l = -0.3 }}
+[final_guess]
+posture = {{ swing_r = -0.3, swing_l = 0.3 }}
+[transcription]
+intervals = 30
+[duration]
+min = 0.5
+max = 1.5
+guess = 1.0
+[forces.hold]
+element = "reserve"
+joints = ["swing_r", "swing_l"]
+weight = 0.0
+max = 10.0
+[[objective]]
+term = "control_effort"
+[[constraint]]
+term = "periodicity"
+[solver]
+compile = false
+""")
+    result, _ = solve_problem(load_problem(tmp_path / "pair.toml"), warm_start=False)
+    assert result.converged, result.status
+    assert result.time[-1] == pytest.approx(half_period, rel=2e-3)
+    assert result.objective < 1e-6
+    r, left = result.joint("swing_r"), result.joint("swing_l")
+    assert result.q[-1, r] == pytest.approx(-0.3, abs=1e-8) and result.q[-1, left] == pytest.approx(0.3, abs=1e-8)
+    assert result.v[-1, r] == pytest.approx(result.v[0, left], abs=1e-8)
