@@ -472,3 +472,47 @@ compile = false
     r, left = result.joint("swing_r"), result.joint("swing_l")
     assert result.q[-1, r] == pytest.approx(-0.3, abs=1e-8) and result.q[-1, left] == pytest.approx(0.3, abs=1e-8)
     assert result.v[-1, r] == pytest.approx(result.v[0, left], abs=1e-8)
+
+
+def test_force_and_effort_goals_build_on_a_bundled_problem(tmp_path):
+    """svj.toml with the gait goals added (its foot_contact tracking Moco's right-foot force, the muscle effort
+    per displacement): the problem builds and the terms are finite at the initial guess."""
+    from dataclasses import replace
+
+    from iid_pin.problem.build import build_problem
+    from iid_pin.problem.spec import load_problem
+
+    data = ROOT / "iid_pin" / "data" / "reference" / "example2DWalking" / "referenceGRF.xml"
+    text = (ROOT / "problems" / "svj.toml").read_text().replace('"../urdf/svj.urdf"', f'"{ROOT / "urdf" / "svj.urdf"}"')
+    text += f"""
+[[objective]]
+term = "force_tracking"
+weight = 1e-3
+file = "{data}"
+groups = {{ Right_GRF = ["foot"] }}
+directions = ["x", "z"]
+lowpass = 6.0
+[[objective]]
+term = "control_effort"
+name = "effort3"
+weight = 1e-3
+exponent = 3
+divide_by_displacement = true
+"""
+    (tmp_path / "svj.toml").write_text(text)
+    spec = load_problem(tmp_path / "svj.toml", intervals=6)
+    built = build_problem(replace(spec, solver=replace(spec.solver, compile=False)))
+    f = ca.Function("f", [built.nlp["x"]], [built.nlp["f"]])
+    assert np.isfinite(float(f(built.x0)))
+
+
+def test_muscle_effort_per_displacement():
+    muscles = SimpleNamespace(kind="muscle", name="muscles", names=["m1", "m2"], activation="dynamics",
+                              excitation_output=lambda: "muscles_excitation")
+    sizes = {"muscles_excitation": 2, "com": 3}
+    outputs = {"muscles_excitation": np.full((2, K), 0.5), "com": np.vstack([np.zeros(K), np.linspace(0, 0.3, K),
+                                                                                np.linspace(1, 1.4, K)])}
+    ctx = _context(elements={"muscles": muscles}, outputs=sizes)
+    value = GENERIC_GOALS["muscle_effort"].function(ctx, _goal("muscle_effort", normalize="excitation",
+                                                               divide_by_displacement=True))
+    assert _evaluate(ctx, value, 2.0, np.zeros((6, K)), None, outputs)[0] == pytest.approx(2.0 * 0.5 / 0.5)

@@ -39,6 +39,13 @@ def _check_common(params) -> None:
             raise KeyError(f"'{key}' must be true or false")
 
 
+def _read(ctx, path):
+    """The measured Table at ``path`` through the reader the problem builder gives the goals."""
+    if ctx.read_table is None:
+        raise KeyError("this problem's goals were built without a table reader: tracking needs one")
+    return ctx.read_table(path)
+
+
 def _squared_error(ctx, params, per_point):
     """The integral ∫ dt of a (1, K) row (Moco's), or its mean over time with ``divide_by_duration``."""
     return ctx.mean(per_point) if params["divide_by_duration"] else ctx.integral(per_point)
@@ -79,7 +86,7 @@ def coordinate_tracking(ctx, params):
     low-pass filtered at ``lowpass`` Hz, its window [start, end] s mapped onto 0..T; the integral over time
     (OpenSim Moco's MocoStateTrackingGoal) or, with ``divide_by_duration``, the mean."""
     _check_common(params)
-    table = ctx.read_table(ctx.data_path(params["file"]))
+    table = _read(ctx, ctx.data_path(params["file"]))
     total = 0
     for column, row, kind, weight in _tracked_columns(ctx, params, table):
         name = ctx.joint_names[row]
@@ -137,7 +144,7 @@ def force_tracking(ctx, params):
         raise KeyError(str(exc)) from None
     if not loads.datafile.is_file():
         raise KeyError(f"the ExternalLoads' datafile not found: {loads.datafile}")
-    table = ctx.read_table(loads.datafile)
+    table = _read(ctx, loads.datafile)
     rows = [AXES.index(d) for d in directions]
     total = 0
     for group, members in _groups(ctx, params, loads).items():
