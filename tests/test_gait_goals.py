@@ -467,7 +467,7 @@ compile = false
 """)
     result, _ = solve_problem(load_problem(tmp_path / "pair.toml"), warm_start=False)
     assert result.converged, result.status
-    assert result.time[-1] == pytest.approx(half_period, rel=2e-3)
+    assert result.time[-1] == pytest.approx(half_period, rel=1e-5)     # 1e-7 measured (HS, 30 intervals)
     assert result.objective < 1e-6
     r, left = result.joint("swing_r"), result.joint("swing_l")
     assert result.q[-1, r] == pytest.approx(-0.3, abs=1e-8) and result.q[-1, left] == pytest.approx(0.3, abs=1e-8)
