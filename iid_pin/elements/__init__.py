@@ -3,6 +3,7 @@
 from iid_pin.elements.coordinate_coupler import CoordinateCoupler
 from iid_pin.elements.external_load import ExternalLoad
 from iid_pin.elements.foot_contact import FootContact
+from iid_pin.elements.joint_torque import JointTorque
 from iid_pin.elements.loop_closure import LoopClosure
 from iid_pin.elements.muscles import Muscles
 from iid_pin.elements.passive_joint import PassiveJoint
@@ -20,5 +21,6 @@ ELEMENTS = {
     "external_load": ExternalLoad,
     "coordinate_coupler": CoordinateCoupler,
     "passive_joint": PassiveJoint,
+    "joint_torque": JointTorque,
     "sphere_contact": SphereContactElement,
 }

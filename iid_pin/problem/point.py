@@ -13,6 +13,7 @@ import numpy as np
 from iid_pin.elements.base import PointInputs, PointOutput
 
 FORCE_KINDS = ("muscle", "contact", "reserve")   # other kinds (loads, loop closures) count as contact
+ACTUATOR_KINDS = {"joint_torque": "muscle"}     # the person's own actuators beside the muscles
 
 
 @dataclass
@@ -53,7 +54,7 @@ def assemble(elements: list, sym, person_sym, body_weight: float, parameter_name
         own = {b.name: u_parts[(e.name, b.name)] for b in e.variables()}
         contribution = e.point(inputs, own)
         residual = residual - contribution.generalized_force
-        kind = e.kind if e.kind in FORCE_KINDS else "contact"
+        kind = ACTUATOR_KINDS.get(e.kind, e.kind if e.kind in FORCE_KINDS else "contact")
         by_kind[kind] = by_kind[kind] + contribution.generalized_force
         rows += [(e.name, r) for r in contribution.rows]
         for out in contribution.outputs:
