@@ -110,12 +110,13 @@ def _hyperbola(c4, c5, w):
 
 def velocity_factor(c4, c5, c6, omega, smoothing: float):
     """f(ω) of Anderson et al. 2007 (concentric ω > 0), its kink at 0 rounded over ``smoothing`` rad/s."""
-    concentric = smooth_positive(omega, smoothing) if smoothing > 0 else ca.fmax(omega, 0)
-    eccentric = omega - concentric          # ≤ 0
+    # the rounded max(ω, 0), shifted so that both parts are exactly 0 at ω = 0 (f(0) = 1)
+    concentric = smooth_positive(omega, smoothing) - 0.5 * smoothing if smoothing > 0 else ca.fmax(omega, 0)
+    eccentric = omega - concentric          # ≤ ε/2
     return _hyperbola(c4, c5, concentric) * (1 - c6 * eccentric) * _hyperbola(c4, c5, -eccentric)
 
 
-def strength(surface: Surface, q, v, smoothing: float = 0.05):
+def strength(surface: Surface, q, v, smoothing: float = 0.02):
     """T(q, q̇) ≥ 0 (N m) of one direction of a joint; floats, DM or SX."""
     theta = surface.sign * q
     omega = surface.direction * v
@@ -151,7 +152,7 @@ class JointTorque:
                     "age": table.string("age", "18-25", choices=AGES),
                     "scale": table.number("scale", 1.0, low=0.0),
                     "weight": table.number("weight", 1.0, low=0.0),
-                    "smoothing": table.number("smoothing", 0.05, low=0.0)}
+                    "smoothing": table.number("smoothing", 0.02, low=0.0)}
         for name in ("height", "mass"):
             if settings[name] is not None and settings[name] <= 0:
                 raise table.error(name, f"must be > 0, got {settings[name]!r}")
