@@ -1,8 +1,8 @@
 """Joint-torque actuators with the strength of a real joint: per joint a torque in each direction, bounded by a
 maximum that depends on the joint angle and angular velocity.
 
-The strength surface is Anderson, Madigan & Nussbaum (2007, J Biomech 40:3105-3113), Eqs. 2-3 with the
-coefficients of their Table 3 (hip, knee, ankle; extension and flexion; men and women of three age groups):
+The strength surface is Anderson, Madigan & Nussbaum (2007, J Biomech 40:3105-3113): their active-torque form
+with the coefficients of their Table 3 (hip, knee, ankle; extension and flexion; men and women of three age groups):
 
     T(θ, ω) = c1 m g h · cos(c2 (θ − c3)) · f(ω)
     f(ω) = (2 c4 c5 + ω (c5 − 3 c4)) / (2 c4 c5 + ω (2 c5 − 4 c4))                     ω ≥ 0 (concentric)
@@ -135,7 +135,7 @@ def anatomy_of(joint: str) -> str | None:
 
 @dataclass
 class JointTorque:
-    """Bounded joint torques τ⁺, τ⁻ per joint; variables u± = τ±/T±_max in [0, 3], rows u± ≤ T±(q, q̇)/T±_max."""
+    """Bounded joint torques τ⁺, τ⁻ per joint: variables u± = τ±/T±_max in [0, 3], rows u± ≤ T±(q, q̇)/T±_max."""
 
     name: str
     joints: tuple
