@@ -19,6 +19,10 @@ In the model's signs (OpenSim's: hip flexion > 0, knee flexion < 0, ankle dorsif
 for hip and ankle and −1 for the knee, so the knee's extension torque is the positive generalized force.
 Each joint carries two torques, τ⁺ ≥ 0 (increasing q) and τ⁻ ≥ 0, with τ± ≤ T±(q, q̇); the generalized
 force is τ⁺ − τ⁻. The cost (weight · mean over time) is Σ (τ±/T±_max)², T_max the isometric peak c1 m g h.
+
+With ``dynamics = "rate"`` the torques are states, u± = τ±/T±_max collocated with their rates r± = u̇± as
+controls, |r±| ≤ 1/``rise_time`` (an activation-like limit: no torque rises from 0 to its isometric peak faster
+than rise_time), and ``rate_weight`` adds rate_weight · Σ (rise_time · r±)² to the cost (a torque-rate cost).
 """
 
 from dataclasses import dataclass
@@ -72,6 +76,7 @@ ANDERSON_2007 = {
 }
 ANATOMY_SIGN = {"hip": 1.0, "knee": -1.0, "ankle": 1.0}   # θ (Anderson) = sign · q (OpenSim)
 SEXES = ("male", "female")
+DYNAMICS = ("none", "rate")
 AGES = ("18-25", "55-65", "over_65")
 EPS_SHAPE = 1e-3      # smooth positive part of the cosine and of f (dimensionless)
 
@@ -141,8 +146,15 @@ class JointTorque:
     joints: tuple
     weight: float
     smoothing: float
+    dynamics: str = "none"
+    rise_time: float = 0.05
+    rate_weight: float = 0.0
     kind: str = "joint_torque"
-    instant_forces: bool = True     # torques set point by point, no dynamics
+
+    @property
+    def instant_forces(self) -> bool:
+        """Torques set point by point (no dynamics) may change at once between points."""
+        return self.dynamics == "none"
 
     @staticmethod
     def read(table) -> dict:
@@ -152,7 +164,14 @@ class JointTorque:
                     "age": table.string("age", "18-25", choices=AGES),
                     "scale": table.number("scale", 1.0, low=0.0),
                     "weight": table.number("weight", 1.0, low=0.0),
-                    "smoothing": table.number("smoothing", 0.02, low=0.0)}
+                    "smoothing": table.number("smoothing", 0.02, low=0.0),
+                    "dynamics": table.string("dynamics", "none", choices=DYNAMICS),
+                    "rise_time": table.number("rise_time", 0.05, low=1e-3, high=10.0),
+                    "rate_weight": table.number("rate_weight", 0.0, low=0.0)}
+        if settings["dynamics"] == "none":
+            for name in ("rise_time", "rate_weight"):
+                if table.has(name):
+                    raise table.error(name, 'applies with dynamics = "rate" only')
         for name in ("height", "mass"):
             if settings[name] is not None and settings[name] <= 0:
                 raise table.error(name, f"must be > 0, got {settings[name]!r}")
@@ -208,7 +227,8 @@ class JointTorque:
                 pos, neg = (_published(anatomy, d, settings["sex"], settings["age"], weight_height)
                             for d in (1.0, -1.0))
             strengths.append(JointStrength(joint, index, q_index, pos, neg))
-        return cls(name, tuple(strengths), settings["weight"], settings["smoothing"])
+        return cls(name, tuple(strengths), settings["weight"], settings["smoothing"], settings["dynamics"],
+                   settings["rise_time"], settings["rate_weight"])
 
     @property
     def joint_names(self) -> list:
@@ -217,7 +237,11 @@ class JointTorque:
     def variables(self) -> list:
         n = len(self.joints)
         labels = [f"{s.joint}_{d}" for s in self.joints for d in ("positive", "negative")]
-        return [PointVariables("u", np.zeros(2 * n), np.full(2 * n, 3.0), np.full(2 * n, 0.1), labels)]
+        blocks = [PointVariables("u", np.zeros(2 * n), np.full(2 * n, 3.0), np.full(2 * n, 0.1), labels)]
+        if self.dynamics == "rate":
+            bound = np.full(2 * n, 1.0 / self.rise_time)
+            blocks.append(PointVariables("rate", -bound, bound, np.zeros(2 * n), labels))
+        return blocks
 
     def guess_from(self, outputs: dict) -> dict:
         return {}
@@ -244,7 +268,11 @@ class JointTorque:
                         [f"{j}_{d}" for j in names for d in ("positive", "negative")],
                         "strength T±(q, q̇) of each joint and direction (Anderson et al. 2007 form)"),
         ]
-        return PointContribution(tau, [rows("strength", excess, labels)], outputs, cost=ca.sumsqr(u["u"]))
+        cost, derivatives = ca.sumsqr(u["u"]), {}
+        if self.dynamics == "rate":
+            derivatives["u"] = u["rate"]
+            cost = cost + self.rate_weight * ca.sumsqr(self.rise_time * u["rate"])
+        return PointContribution(tau, [rows("strength", excess, labels)], outputs, cost=cost, derivatives=derivatives)
 
 
 def _published(anatomy: str, direction: float, sex: str, age: str, weight_height: float) -> Surface:

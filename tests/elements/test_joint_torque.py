@@ -153,3 +153,22 @@ def test_svj_torque_jumps():
     torque, limit = result.outputs.values["torques_torque"], result.outputs.values["torques_limit"]
     assert np.all(np.maximum(torque, 0) <= limit[:, 0::2] + 1e-3)
     assert np.all(np.maximum(-torque, 0) <= limit[:, 1::2] + 1e-3)
+
+
+def test_rate_dynamics_makes_the_torques_states(tmp_path):
+    e = _element({"height": 1.706, "joints": ["knee_angle"], "dynamics": "rate", "rise_time": 0.1,
+                  "rate_weight": 2.0}, tmp_path)
+    assert not e.instant_forces and [b.name for b in e.variables()] == ["u", "rate"]
+    assert e.variables()[1].upper == pytest.approx([10.0, 10.0])
+    nv = 4
+    us, rs = ca.SX.sym("u", 2), ca.SX.sym("r", 2)
+    c = e.point(PointInputs(ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("t"), {}, None),
+                {"u": us, "rate": rs})
+    assert set(c.derivatives) == {"u"}
+    cost = ca.Function("c", [us, rs], [c.cost])
+    assert float(cost([0.5, 0.0], [1.0, -2.0])) == pytest.approx(0.25 + 2.0 * (0.01 + 0.04))
+    instant = _element({"height": 1.706, "joints": ["knee_angle"]}, tmp_path)
+    assert instant.instant_forces and len(instant.variables()) == 1
+    with pytest.raises(UserError) as info:
+        _element({"height": 1.706, "joints": ["knee_angle"], "rise_time": 0.1}, tmp_path)
+    assert info.value.key == "forces.x.rise_time"
