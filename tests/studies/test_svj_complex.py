@@ -45,12 +45,12 @@ def test_the_file_as_one_nlp_is_svj_bspline_and_the_inner_problem_gives_its_heig
     nlp, _ = solve_problem(nlp_spec)
     assert nlp.converged
     same, _ = single_nlp(JUMP, overrides=SMALL)
-    height = nlp.objective_terms["jump_height"]
+    height = nlp.solve.objective_terms["jump_height"]
     assert same.status == "Solve_Succeeded" and same.value == pytest.approx(height, rel=1e-6)
     check = inner_at(load_problem(JUMP, overrides=SMALL), fitted_design(nlp, load_problem(JUMP, overrides=SMALL)))
     assert check.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert check.value == pytest.approx(height, rel=1e-6)
-    assert check.summary.values["push_off_time"] == pytest.approx(nlp.summary["push_off_time"], rel=1e-5)
+    assert check.summary["push_off_time"] == pytest.approx(nlp.summary.values["push_off_time"], rel=1e-5)
 
 
 @pytest.mark.slow
@@ -61,7 +61,7 @@ def test_the_first_vertex_is_a_feasible_design():
     design = {n: by_name[n].value for n in spec.outer.parameters}
     start = inner_at(spec, design)
     assert start.status == "Solve_Succeeded", start.status
-    assert 0.0 < -start.value < 1.0 and start.summary.values["push_off_time"] == pytest.approx(0.15, abs=1e-6)
+    assert 0.0 < -start.value < 1.0 and start.summary["push_off_time"] == pytest.approx(0.15, abs=1e-6)
 
 
 @pytest.mark.parametrize("override, key, words", [

@@ -289,7 +289,7 @@ def test_criteria_figure_has_a_panel_per_p_with_the_q_curves_and_max_max(swept):
     axes = fig.axes
     assert [ax.get_title() for ax in axes[:2]] == ["p = 1", "p = 2"] and len(axes) == 4
     assert [line.get_label() for line in axes[0].get_lines()] == ["q = 1", "q = 3", "max-max"]
-    np.testing.assert_allclose(axes[1].get_lines()[-1].get_ydata(), m.outputs["crank_moment"])
+    np.testing.assert_allclose(axes[1].get_lines()[-1].get_ydata(), m.outputs.values["crank_moment"])
 
 
 # ---------------------------------------------------------------- validation by crank angle
